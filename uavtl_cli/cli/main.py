@@ -1,0 +1,67 @@
+"""The ``uavtl`` command: a thin layer over the library, with one-line errors (spec 12).
+
+Every failure ends as ``error: <message>`` on stderr with exit code 2 (bad usage or input) or 1
+(runtime failure); set ``UAVTL_DEBUG=1`` to see the traceback of an unexpected error.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import click
+
+from uavtl_cli import __version__
+from uavtl_cli.errors import UavtlError
+
+
+def _fail(message: str, code: int) -> None:
+    click.echo(f"error: {' '.join(str(message).split())}", err=True)
+    sys.exit(code)
+
+
+class UavtlGroup(click.Group):
+    """A click group that turns every exception into one line and an exit code."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(args=args, prog_name=prog_name or "uavtl", complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except click.ClickException as exc:
+            _fail(exc.format_message(), exc.exit_code)
+        except UavtlError as exc:
+            _fail(str(exc), exc.exit_code)
+        except (click.exceptions.Abort, KeyboardInterrupt):
+            _fail("interrupted", 130)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
+            if os.environ.get("UAVTL_DEBUG"):
+                raise
+            _fail(f"internal error: {type(exc).__name__}: {exc} (set UAVTL_DEBUG=1 for details)", 1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+@click.group(cls=UavtlGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="uavtl", message="%(prog)s %(version)s")
+def cli() -> None:
+    """uavtl: connectivity-aware UAV path design with deep RL and transfer learning.
+
+    \b
+    Pipeline:
+      uavtl build-city --env highrise     # city, sites and outage maps (HDF5 cache)
+      uavtl plot-city --env highrise      # PNG of buildings, sites and SINR/failure maps
+    """
+
+
+def _register() -> None:
+    from uavtl_cli.cli.city_commands import build_city, plot_city
+
+    cli.add_command(build_city)
+    cli.add_command(plot_city)
+
+
+_register()
+
+
+def main() -> None:
+    """Console-script entry point."""
+    cli.main()
