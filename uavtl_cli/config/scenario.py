@@ -22,9 +22,17 @@ from uavtl_cli.errors import BadInputError
 MAP_ALGORITHM_VERSION = 1
 
 
+def _scenario_root():
+    """The shipped scenarios: package data when installed, ``scenarios/`` in a source tree."""
+    try:
+        return resources.files("uavtl_cli.scenarios")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "scenarios"
+
+
 def shipped_envs() -> list[str]:
     """Names of the scenarios shipped with the package (scenarios/*.yaml)."""
-    root = resources.files("uavtl_cli.scenarios")
+    root = _scenario_root()
     return sorted(p.name[: -len(".yaml")] for p in root.iterdir() if p.name.endswith(".yaml"))
 
 
@@ -40,6 +48,11 @@ def _read_yaml(text: str, source: str) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise BadInputError(f"{source}: the top level must be a mapping of keys")
     return data
+
+
+def _item(where: str, i: int) -> str:
+    """``f.yaml: key 'a.b'`` -> ``f.yaml: key 'a.b[i]'``."""
+    return f"{where[:-1]}[{i}]'" if where.endswith("'") else f"{where}[{i}]"
 
 
 def _check_leaf(field: Field, value: Any, where: str) -> Any:
@@ -71,15 +84,15 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
     if kind == "floats":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of numbers")
-        return [_check_leaf(Field("float", None, ""), v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return [_check_leaf(Field("float", None, ""), v, _item(where, i)) for i, v in enumerate(value)]
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of [x, y] pairs")
         points = []
         for i, p in enumerate(value):
             if not isinstance(p, list) or len(p) != 2:
-                raise BadInputError(f"{where}[{i}]: expected an [x, y] pair, got {p!r}")
-            points.append([_check_leaf(Field("float", None, ""), v, f"{where}[{i}]") for v in p])
+                raise BadInputError(f"{_item(where, i)}: expected an [x, y] pair, got {p!r}")
+            points.append([_check_leaf(Field("float", None, ""), v, _item(where, i)) for v in p])
         return points
     raise AssertionError(f"unknown field kind {kind}")  # pragma: no cover
 
@@ -154,7 +167,7 @@ def load_scenario(env: str | None = None, path: str | Path | None = None) -> dic
     env = env or "highrise"
     if env not in shipped_envs():
         raise BadInputError(f"unknown env '{env}' (choose from {', '.join(shipped_envs())})")
-    text = resources.files("uavtl_cli.scenarios").joinpath(f"{env}.yaml").read_text("utf-8")
+    text = _scenario_root().joinpath(f"{env}.yaml").read_text("utf-8")
     return resolve(_read_yaml(text, f"scenarios/{env}.yaml"), f"scenarios/{env}.yaml")
 
 

@@ -102,13 +102,13 @@ def band_attrs(cfg: dict, band_name: str) -> dict:
 
 def _fading_codes(band: dict) -> tuple[np.ndarray, np.ndarray]:
     """Kernel codes indexed by the LoS flag: [NLoS, LoS]."""
-    from uavtl_cli.maps.kernel import FADING_CODES
+    from uavtl_cli.maps.kernel import fading_code
 
     kinds, params = np.empty(2, dtype=np.int64), np.empty(2)
     for idx, key in ((0, "nlos"), (1, "los")):
         f = band["fading"][key]
-        kinds[idx] = FADING_CODES[f["model"]]
         params[idx] = 10.0 ** (f["k_db"] / 10.0) if f["model"] == "rician" else f["m"]
+        kinds[idx] = fading_code(f["model"], params[idx])
     return kinds, params
 
 

@@ -20,9 +20,10 @@ import numpy as np
 
 from uavtl_cli.maps.rng import next_uniform, seed_state
 
-RAYLEIGH, RICIAN, NAKAGAMI = 0, 1, 2
+RAYLEIGH, RICIAN, NAKAGAMI, NAKAGAMI_INT = 0, 1, 2, 3
 MAX_SINR, MIN_OUTAGE = 0, 1
 FADING_CODES = {"rayleigh": RAYLEIGH, "rician": RICIAN, "nakagami": NAKAGAMI}
+MAX_INTEGER_M = 16  # integer Nakagami m up to this uses the product-of-uniforms fast path
 ASSOCIATION_CODES = {"max_sinr": MAX_SINR, "min_outage": MIN_OUTAGE}
 _TWO_PI = 2.0 * math.pi
 
@@ -35,14 +36,16 @@ def _std_normal(s):
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(_TWO_PI * u2)
 
 
+def fading_code(model: str, param: float) -> int:
+    """Kernel code of a fading model; integer Nakagami m gets its own fast path."""
+    if model == "nakagami" and float(param).is_integer() and param <= MAX_INTEGER_M:
+        return NAKAGAMI_INT
+    return FADING_CODES[model]
+
+
 @nb.njit(cache=True)
 def _gamma_unit_mean(s, m):
-    """Gamma(m, 1/m): integer m by a product of uniforms, otherwise Marsaglia-Tsang (2000)."""
-    if m == math.floor(m) and m <= 16.0:
-        prod = 1.0
-        for _ in range(int(m)):
-            prod *= next_uniform(s)
-        return -math.log(prod) / m
+    """Gamma(m, 1/m) by Marsaglia and Tsang (2000), any m > 0."""
     shape = m if m >= 1.0 else m + 1.0
     d = shape - 1.0 / 3.0
     c = 1.0 / math.sqrt(9.0 * d)
@@ -62,14 +65,29 @@ def _gamma_unit_mean(s, m):
 
 @nb.njit(cache=True, inline="always")
 def fading_power(s, kind, param):
-    """One unit-mean fading power draw. Rician: |sqrt(K/(K+1)) + z/sqrt(K+1)|^2, z ~ CN(0, 1),
-    written as (K + E + 2 sqrt(K E) cos(phase)) / (K + 1) with E ~ Exp(1)."""
+    """One unit-mean fading power draw.
+
+    Rician: |sqrt(K/(K+1)) + z/sqrt(K+1)|^2 with z ~ CN(0, 1). Marsaglia's polar method gives
+    z = (u + jv) sqrt(-ln(r2)/r2) for (u, v) uniform in the unit disc (r2 = u^2 + v^2), so
+    |z|^2 = E = -ln(r2) ~ Exp(1) and cos(phase) = u / sqrt(r2): no trigonometric call.
+    """
     if kind == RAYLEIGH:
         return -math.log(next_uniform(s))
     if kind == RICIAN:
-        e = -math.log(next_uniform(s))
-        c = math.cos(_TWO_PI * next_uniform(s))
-        return (param + e + 2.0 * math.sqrt(param * e) * c) / (param + 1.0)
+        while True:
+            u = 2.0 * next_uniform(s) - 1.0
+            v = 2.0 * next_uniform(s) - 1.0
+            r2 = u * u + v * v
+            if 0.0 < r2 < 1.0:
+                break
+        e = -math.log(r2)
+        # 2 sqrt(K E) cos(phase) = 2 u sqrt(K E / r2)
+        return (param + e + 2.0 * u * math.sqrt(param * e / r2)) / (param + 1.0)
+    if kind == NAKAGAMI_INT:  # a sum of m Exp(1) is Gamma(m, 1): one log of a product
+        prod = next_uniform(s)
+        for _ in range(int(param) - 1):
+            prod *= next_uniform(s)
+        return -math.log(prod) / param
     return _gamma_unit_mean(s, param)
 
 

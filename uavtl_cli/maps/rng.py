@@ -58,7 +58,8 @@ def next_uniform(s):
     s[0] ^= s[3]
     s[2] ^= t
     s[3] = _rotl(s[3], _S45)
-    return (np.float64(result >> _S11) + 0.5) * _TO_UNIT
+    # The top 53 bits fit an int64, whose conversion to double is one instruction.
+    return (np.float64(np.int64(result >> _S11)) + 0.5) * _TO_UNIT
 
 
 @nb.njit(cache=True)
