@@ -23,5 +23,7 @@ def machine() -> str:
 
     import numba
 
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-            f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads)")
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads)"
+    )

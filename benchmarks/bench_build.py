@@ -35,18 +35,24 @@ def main() -> None:
     probe = load_scenario("highrise")
     _, first = timed(build_city_map, probe)
     _, second = timed(build_city_map, probe)
-    print(f"highrise first build {first:.2f} s, second {second:.2f} s -> "
-          f"compile/cache-load {first - second:.2f} s")
-    print(f"{'env':<12} {'cells':>6} {'links':>5} {'J':>5} {'sub6 [s]':>9} {'mmwave [s]':>10} "
-          f"{'total [s]':>9} {'sub6 fail':>9} {'mmw fail':>8}")
+    print(
+        f"highrise first build {first:.2f} s, second {second:.2f} s -> "
+        f"compile/cache-load {first - second:.2f} s"
+    )
+    print(
+        f"{'env':<12} {'cells':>6} {'links':>5} {'J':>5} {'sub6 [s]':>9} {'mmwave [s]':>10} "
+        f"{'total [s]':>9} {'sub6 fail':>9} {'mmw fail':>8}"
+    )
     for env in args.envs.split(","):
         cfg = load_scenario(env)
         city, total = timed(build_city_map, cfg)
         b = city.bands
         links = len(city.base_stations) * len(cfg["sites"]["sector_azimuths_deg"])
-        print(f"{env:<12} {city.nx * city.ny:>6} {links:>5} {cfg['map']['samples']:>5} "
-              f"{b['sub6'].build_s:>9.2f} {b['mmwave'].build_s:>10.2f} {total:>9.2f} "
-              f"{b['sub6'].failure.mean():>9.3f} {b['mmwave'].failure.mean():>8.3f}")
+        print(
+            f"{env:<12} {city.nx * city.ny:>6} {links:>5} {cfg['map']['samples']:>5} "
+            f"{b['sub6'].build_s:>9.2f} {b['mmwave'].build_s:>10.2f} {total:>9.2f} "
+            f"{b['sub6'].failure.mean():>9.3f} {b['mmwave'].failure.mean():>8.3f}"
+        )
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 

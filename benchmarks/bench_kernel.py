@@ -36,18 +36,22 @@ def main() -> None:
 
     cfg = with_overrides(load_scenario(args.env), {"map.samples": args.samples})
     layout = generate_buildings(cfg["city"], cfg["area_m"], cfg["seed"])
-    sites = place_sites(cfg["sites"]["positions_m"], cfg["sites"]["height_m"], layout.buildings,
-                        cfg["area_m"])
+    sites = place_sites(
+        cfg["sites"]["positions_m"], cfg["sites"]["height_m"], layout.buildings, cfg["area_m"]
+    )
     pts = cell_centres(cfg)
     pts = pts[np.linspace(0, len(pts) - 1, args.cells).astype(int)]  # spread over the map
     site_los = line_of_sight(sites, pts, layout.buildings, cfg["area_m"])
     print(f"machine: {machine()}")
-    print(f"{args.env}: {args.cells} cells spread over the map, {len(sites) * 3} links, "
-          f"J = {args.samples}")
+    print(
+        f"{args.env}: {args.cells} cells spread over the map, {len(sites) * 3} links, "
+        f"J = {args.samples}"
+    )
     for band in ("sub6", "mmwave"):
         bcfg = cfg["bands"][band]
-        p_dbm, los = mean_received_power_dbm(bcfg, sites, pts, site_los,
-                                             cfg["sites"]["sector_azimuths_deg"], cfg["altitude_m"])
+        p_dbm, los = mean_received_power_dbm(
+            bcfg, sites, pts, site_los, cfg["sites"]["sector_azimuths_deg"], cfg["altitude_m"]
+        )
         power, noise = 10 ** (p_dbm / 10), 10 ** (noise_dbm(bcfg) / 10)
         fixed = {**cfg["map"], "adaptive": False}
         compute_outage(power[:4], los[:4], bcfg, fixed, 1, noise)  # compile / load cache
@@ -55,9 +59,11 @@ def main() -> None:
         (p_fx, _, _), t_fx = timed(compute_outage, power, los, bcfg, fixed, 1, noise)
         (p_ad, _, used), t_ad = timed(compute_outage, power, los, bcfg, cfg["map"], 1, noise)
         agree = float(((p_np >= 0.9) == (p_ad >= 0.9)).mean())
-        print(f"  {band:<7} numpy {t_np:7.3f} s | numba fixed-J {t_fx:6.3f} s "
-              f"({t_np / t_fx:5.1f}x) | numba adaptive {t_ad:6.3f} s ({t_np / t_ad:5.1f}x, "
-              f"mean samples {used.mean():.0f}) | failure agreement {agree:.3f}")
+        print(
+            f"  {band:<7} numpy {t_np:7.3f} s | numba fixed-J {t_fx:6.3f} s "
+            f"({t_np / t_fx:5.1f}x) | numba adaptive {t_ad:6.3f} s ({t_np / t_ad:5.1f}x, "
+            f"mean samples {used.mean():.0f}) | failure agreement {agree:.3f}"
+        )
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 

@@ -37,12 +37,31 @@ from uavtl_cli.maps.cache import (
 h5py = pytest.importorskip("h5py")
 
 SMALL = {"area_m": 200.0, "map.samples": 200, "sites.positions_m": [[100.0, 100.0]]}
-SPEC_ROOT_ATTRS = ("format", "format_version", "uavtl_version", "config_sha256", "scenario_yaml",
-                   "env", "seed", "created_utc")
+SPEC_ROOT_ATTRS = (
+    "format",
+    "format_version",
+    "uavtl_version",
+    "config_sha256",
+    "scenario_yaml",
+    "env",
+    "seed",
+    "created_utc",
+)
 SPEC_GRID_ATTRS = ("cell_size_m", "nx", "ny", "altitude_m", "area_m")
-SPEC_BAND_ATTRS = ("frequency_hz", "bandwidth_hz", "tx_power_dbm", "noise_dbm",
-                   "sinr_threshold_db", "outage_threshold", "samples", "path_loss", "fading",
-                   "array", "tilt_deg", "association")
+SPEC_BAND_ATTRS = (
+    "frequency_hz",
+    "bandwidth_hz",
+    "tx_power_dbm",
+    "noise_dbm",
+    "sinr_threshold_db",
+    "outage_threshold",
+    "samples",
+    "path_loss",
+    "fading",
+    "array",
+    "tilt_deg",
+    "association",
+)
 ARRAYS = ("outage_probability", "failure", "mean_sinr_db", "los", "samples_used")
 
 # A scenario YAML for the CLI subprocesses: the same small city as SMALL.
@@ -69,6 +88,7 @@ SLOW_YAML = textwrap.dedent("""\
 
 
 # ----------------------------------------------------------------------------- fixtures / helpers
+
 
 @pytest.fixture(scope="module")
 def small_cfg() -> dict:
@@ -120,6 +140,7 @@ def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -
 
 
 # ----------------------------------------------------------------------------- layout, round trip
+
 
 def test_round_trip_identical(map_file, small_city, small_cfg):
     back = read_city_map(map_file, small_cfg, bands=list(BANDS))
@@ -175,8 +196,12 @@ def test_file_layout_with_raw_h5py(map_file, small_city, small_cfg):
         assert float(g["area_m"]) == 200.0
 
         assert sorted(f["bands"].keys()) == sorted(BANDS)
-        expected = {"outage_probability": (np.float32, (ny, nx)), "failure": (np.uint8, (ny, nx)),
-                    "mean_sinr_db": (np.float32, (ny, nx)), "los": (np.uint8, (n_sites, ny, nx))}
+        expected = {
+            "outage_probability": (np.float32, (ny, nx)),
+            "failure": (np.uint8, (ny, nx)),
+            "mean_sinr_db": (np.float32, (ny, nx)),
+            "los": (np.uint8, (n_sites, ny, nx)),
+        }
         for name in BANDS:
             grp = f[f"bands/{name}"]
             for ds, (dtype, shape) in expected.items():
@@ -184,7 +209,9 @@ def test_file_layout_with_raw_h5py(map_file, small_city, small_cfg):
                 assert grp[ds].shape == shape, (name, ds)
             p = grp["outage_probability"][()]
             assert np.all((p >= 0) & (p <= 1))
-            np.testing.assert_array_equal(grp["failure"][()], (p >= np.float32(0.9)).astype(np.uint8))
+            np.testing.assert_array_equal(
+                grp["failure"][()], (p >= np.float32(0.9)).astype(np.uint8)
+            )
             assert set(np.unique(grp["los"][()])) <= {0, 1}
             attrs = dict(grp.attrs)
             assert set(SPEC_BAND_ATTRS) <= set(attrs), set(SPEC_BAND_ATTRS) - set(attrs)
@@ -217,6 +244,7 @@ def test_default_map_path(tmp_path, small_cfg):
 
 # ----------------------------------------------------------------------------- reuse and staleness
 
+
 def test_reuse_does_not_rewrite(map_file, small_city, small_cfg):
     before = map_file.stat()
     data = map_file.read_bytes()
@@ -226,7 +254,10 @@ def test_reuse_does_not_rewrite(map_file, small_city, small_cfg):
     _assert_same_maps(city, small_city)
     after = map_file.stat()
     assert (after.st_ino, after.st_mtime_ns, after.st_size) == (
-        before.st_ino, before.st_mtime_ns, before.st_size)
+        before.st_ino,
+        before.st_mtime_ns,
+        before.st_size,
+    )
     assert map_file.read_bytes() == data
     # a subset of the stored bands is reused too
     assert ensure_city_map(small_cfg, map_file, ["mmwave"])[1] == "reused"
@@ -248,15 +279,19 @@ def test_fresh_path_is_built(tmp_path, small_cfg, small_city):
     assert status == "built"
     assert list(city.bands) == ["sub6"]
     assert read_city_map(path, small_cfg, ["sub6"]).bands["sub6"].failure.shape == (20, 20)
-    np.testing.assert_array_equal(city.bands["sub6"].outage_probability,
-                                  small_city.bands["sub6"].outage_probability)
+    np.testing.assert_array_equal(
+        city.bands["sub6"].outage_probability, small_city.bands["sub6"].outage_probability
+    )
 
 
-@pytest.mark.parametrize("key, value", [
-    ("map.samples", 300),
-    ("bands.sub6.tx_power_dbm", 30.0),
-    ("seed", 1),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("map.samples", 300),
+        ("bands.sub6.tx_power_dbm", 30.0),
+        ("seed", 1),
+    ],
+)
 def test_stale_config_is_rebuilt(map_file, small_cfg, key, value):
     cfg2 = with_overrides(small_cfg, {key: value})
     assert config_hash(cfg2) != config_hash(small_cfg)
@@ -271,10 +306,13 @@ def test_stale_config_is_rebuilt(map_file, small_cfg, key, value):
     assert ensure_city_map(cfg2, map_file, list(BANDS))[1] == "reused"
 
 
-@pytest.mark.parametrize("key, value", [
-    ("description", "a different description"),
-    ("name", "renamed"),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("description", "a different description"),
+        ("name", "renamed"),
+    ],
+)
 def test_hash_ignores_non_map_keys(small_cfg, map_file, key, value):
     cfg2 = with_overrides(small_cfg, {key: value})
     assert cfg2[key] == value
@@ -282,22 +320,35 @@ def test_hash_ignores_non_map_keys(small_cfg, map_file, key, value):
     assert ensure_city_map(cfg2, map_file, list(BANDS))[1] == "reused"
 
 
-@pytest.mark.parametrize("key, value", [
-    ("area_m", 300.0), ("altitude_m", 120.0), ("cell_size_m", 20.0), ("city.alpha", 0.2),
-    ("city.jitter", True), ("sites.height_m", 30.0), ("sites.positions_m", [[50.0, 50.0]]),
-    ("sites.sector_azimuths_deg", [0.0, 120.0, 240.0]), ("bands.mmwave.noise_dbm", -95.0),
-    ("bands.sub6.fading.los.k_db", 10.0), ("map.association", "min_outage"),
-    ("map.noise", False), ("map.adaptive", False), ("map.outage_threshold", 0.8),
-])
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("area_m", 300.0),
+        ("altitude_m", 120.0),
+        ("cell_size_m", 20.0),
+        ("city.alpha", 0.2),
+        ("city.jitter", True),
+        ("sites.height_m", 30.0),
+        ("sites.positions_m", [[50.0, 50.0]]),
+        ("sites.sector_azimuths_deg", [0.0, 120.0, 240.0]),
+        ("bands.mmwave.noise_dbm", -95.0),
+        ("bands.sub6.fading.los.k_db", 10.0),
+        ("map.association", "min_outage"),
+        ("map.noise", False),
+        ("map.adaptive", False),
+        ("map.outage_threshold", 0.8),
+    ],
+)
 def test_hash_covers_map_keys(small_cfg, key, value):
     assert config_hash(with_overrides(small_cfg, {key: value})) != config_hash(small_cfg)
 
 
 def test_hash_is_canonical(small_cfg):
     """Ints and floats from YAML resolve the same; key order does not matter."""
-    from_yaml_like = with_overrides(load_scenario("urban"),
-                                    {"area_m": 200, "map.samples": 200,
-                                     "sites.positions_m": [[100, 100]]})
+    from_yaml_like = with_overrides(
+        load_scenario("urban"),
+        {"area_m": 200, "map.samples": 200, "sites.positions_m": [[100, 100]]},
+    )
     assert config_hash(from_yaml_like) == config_hash(small_cfg)
     reordered = dict(reversed(list(small_cfg.items())))
     assert config_hash(reordered) == config_hash(small_cfg)
@@ -317,6 +368,7 @@ def test_missing_band_rebuilt_with_union(tmp_path, small_cfg, small_city):
 
 
 # ----------------------------------------------------------------------------- damage detection
+
 
 def _truncate(path: Path, _cfg) -> None:
     size = path.stat().st_size
@@ -417,9 +469,11 @@ def test_damaged_file_detected_and_rebuilt(kind, map_file, small_cfg, small_city
     assert _temporaries(map_file.parent) == []
 
 
-@pytest.mark.xfail(reason="read_city_map does not catch yaml.YAMLError from a corrupt "
-                          "scenario_yaml attribute (cache.py _read_open/read_city_map)",
-                   strict=True)
+@pytest.mark.xfail(
+    reason="read_city_map does not catch yaml.YAMLError from a corrupt "
+    "scenario_yaml attribute (cache.py _read_open/read_city_map)",
+    strict=True,
+)
 def test_corrupt_scenario_yaml_is_a_cache_error(map_file, small_cfg):
     _set_attr("scenario_yaml", "name: [unclosed")(map_file, small_cfg)
     with pytest.raises(CacheError):
@@ -433,6 +487,7 @@ def test_missing_file_is_a_cache_error(tmp_path):
 
 
 # ----------------------------------------------------------------------------- atomicity
+
 
 class _Boom(KeyboardInterrupt):
     pass
@@ -448,6 +503,7 @@ def test_failed_write_keeps_old_file(target, map_file, small_cfg, monkeypatch):
     new_city = build_city_map(cfg2, BANDS)
 
     if target == "replace":
+
         def boom(*args, **kwargs):
             seen_tmp.append(_temporaries(folder))
             raise OSError(28, "No space left on device")
@@ -572,8 +628,14 @@ def _start(tmp_path: Path, scenario: str, out: Path, slow_writer: bool) -> subpr
     else:
         head = [sys.executable, "-m", "uavtl_cli"]
     cmd = [*head, "build-city", "--scenario", str(yml), "--out", str(out), "--force", "--quiet"]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(tmp_path), cwd=tmp_path)
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(tmp_path),
+        cwd=tmp_path,
+    )
 
 
 def _check_old_file(out: Path, old: bytes, small_cfg) -> None:
@@ -647,10 +709,24 @@ def test_killed_build_then_normal_build_succeeds(tmp_path, existing, small_cfg):
             proc.kill()
             proc.wait()
     assert len(_temporaries(out.parent)) == 1
-    res = subprocess.run([sys.executable, "-m", "uavtl_cli", "build-city", "--scenario",
-                          str(tmp_path / "scenario.yaml"), "--out", str(out), "--quiet"],
-                         capture_output=True, text=True, env=_env(tmp_path), cwd=tmp_path,
-                         timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uavtl_cli",
+            "build-city",
+            "--scenario",
+            str(tmp_path / "scenario.yaml"),
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(tmp_path),
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr
     # SMALL_YAML has the map config of small_cfg (only name/description differ): the old file,
     # untouched by the killed build, is reused and the dead build's temporary is removed.

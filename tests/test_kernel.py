@@ -23,14 +23,18 @@ NOISE = 1.0
 
 def _band(los: dict, nlos: dict) -> dict:
     band = defaults()["bands"]["sub6"]
-    band["fading"] = {"los": {"k_db": 0.0, "m": 1.0, **los}, "nlos": {"k_db": 0.0, "m": 1.0, **nlos}}
+    band["fading"] = {
+        "los": {"k_db": 0.0, "m": 1.0, **los},
+        "nlos": {"k_db": 0.0, "m": 1.0, **nlos},
+    }
     return band
 
 
 def _map(samples=J, adaptive=False, association="max_sinr", threshold_db=0.0) -> dict:
     mp = defaults()["map"]
-    mp.update(samples=samples, adaptive=adaptive, association=association,
-              sinr_threshold_db=threshold_db)
+    mp.update(
+        samples=samples, adaptive=adaptive, association=association, sinr_threshold_db=threshold_db
+    )
     return mp
 
 
@@ -118,7 +122,7 @@ def test_sir_without_noise():
         (NAKAGAMI, 3.0, stats.gamma(a=3.0, scale=1 / 3.0)),  # the general sampler, integer m
         (NAKAGAMI_INT, 1.0, stats.expon()),
         (NAKAGAMI, 1.7, stats.gamma(a=1.7, scale=1 / 1.7)),
-        (RICIAN, 10 ** 1.5, None),
+        (RICIAN, 10**1.5, None),
     ],
 )
 def test_fading_draws_distribution(kind, param, dist):
@@ -135,7 +139,7 @@ def test_fading_draws_distribution(kind, param, dist):
 def test_uniform_streams_are_independent_and_open():
     a = uniforms(np.uint64(7), 0, 100_000)
     b = uniforms(np.uint64(7), 1, 100_000)
-    assert 0.0 < a.min() and a.max() < 1.0
+    assert a.min() > 0.0 and a.max() < 1.0
     assert stats.kstest(a, "uniform").pvalue > 1e-3
     assert abs(np.corrcoef(a, b)[0, 1]) < 0.02
     np.testing.assert_array_equal(a, uniforms(np.uint64(7), 0, 100_000))
@@ -195,7 +199,8 @@ def test_build_identical_for_numba_num_threads_1_and_2():
     digests = []
     for threads in ("1", "2"):
         env = {**os.environ, "NUMBA_NUM_THREADS": threads}
-        out = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True,
-                             text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", _CHILD], env=env, capture_output=True, text=True, check=True
+        )
         digests.append(out.stdout.strip())
     assert digests[0] == digests[1] and len(digests[0]) == 64

@@ -78,6 +78,7 @@ def test_grid_traversal_equals_every_building():
 
 
 def test_no_buildings_all_los():
-    out = line_of_sight(np.array([[0.0, 0.0, 25.0]]), np.array([[10.0, 10.0, 100.0]]),
-                        np.empty((0, 5)), 100.0)
+    out = line_of_sight(
+        np.array([[0.0, 0.0, 25.0]]), np.array([[10.0, 10.0, 100.0]]), np.empty((0, 5)), 100.0
+    )
     assert out.tolist() == [[1]]

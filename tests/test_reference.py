@@ -4,19 +4,26 @@ from __future__ import annotations
 
 import numpy as np
 
+from uavtl_cli.city.buildings import generate_buildings
+from uavtl_cli.city.sites import place_sites
 from uavtl_cli.config.scenario import load_scenario, with_overrides
 from uavtl_cli.maps.builder import cell_centres, compute_outage
 from uavtl_cli.maps.reference import outage_numpy
 from uavtl_cli.radio.link_budget import mean_received_power_dbm, noise_dbm
-from uavtl_cli.city.buildings import generate_buildings
-from uavtl_cli.city.sites import place_sites
 from uavtl_cli.radio.los import line_of_sight
 
 
 def _cells(env: str, band: str, association: str):
-    cfg = with_overrides(load_scenario(env), {"area_m": 400.0, "map.samples": 4000,
-                                              "map.adaptive": False, "map.association": association,
-                                              "sites.positions_m": [[200.0, 200.0], [50.0, 350.0]]})
+    cfg = with_overrides(
+        load_scenario(env),
+        {
+            "area_m": 400.0,
+            "map.samples": 4000,
+            "map.adaptive": False,
+            "map.association": association,
+            "sites.positions_m": [[200.0, 200.0], [50.0, 350.0]],
+        },
+    )
     layout = generate_buildings(cfg["city"], cfg["area_m"], cfg["seed"])
     sites = place_sites(cfg["sites"]["positions_m"], 25.0, layout.buildings, cfg["area_m"])
     pts = cell_centres(cfg)[::7]
@@ -27,8 +34,11 @@ def _cells(env: str, band: str, association: str):
 
 
 def test_kernel_agrees_with_numpy_estimator():
-    for env, band, assoc in (("urban", "sub6", "max_sinr"), ("highrise", "mmwave", "max_sinr"),
-                             ("dense_urban", "sub6", "min_outage")):
+    for env, band, assoc in (
+        ("urban", "sub6", "max_sinr"),
+        ("highrise", "mmwave", "max_sinr"),
+        ("dense_urban", "sub6", "min_outage"),
+    ):
         power, los, bcfg, mp, noise = _cells(env, band, assoc)
         p_nb, _, _ = compute_outage(power, los, bcfg, mp, 5, noise)
         p_np, _ = outage_numpy(power, los, bcfg, mp, noise, seed=5)

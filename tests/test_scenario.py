@@ -29,7 +29,9 @@ def test_shipped_scenarios():
 def test_snarm_preset_matches_issue():
     cfg = load_scenario("snarm_2km")
     assert cfg["area_m"] == 2000.0 and cfg["cell_size_m"] == 10.0
-    assert cfg["sites"]["positions_m"][1] == [1577.4, 1333.0] and len(cfg["sites"]["positions_m"]) == 7
+    assert (
+        cfg["sites"]["positions_m"][1] == [1577.4, 1333.0] and len(cfg["sites"]["positions_m"]) == 7
+    )
     assert (cfg["city"]["alpha"], cfg["city"]["beta"], cfg["city"]["gamma_m"]) == (0.3, 300.0, 50.0)
     sub6 = cfg["bands"]["sub6"]
     assert sub6["tx_power_dbm"] == 20.0 and sub6["array"]["tilt_deg"] == 10.0
@@ -62,7 +64,10 @@ def test_defaults_follow_spec_section_4():
         ({"sites": {"positions_m": [[1, 2, 3]]}}, "key 'sites.positions_m[0]': expected an [x, y]"),
         ({"sites": {"positions_m": [[5000, 2]]}}, "lies outside the 1000 m area"),
         ({"bands": {"lte": {}}}, "unknown key 'bands.lte'"),
-        ({"bands": {"sub6": {"fading": {"los": {"model": "weibull"}}}}}, "bands.sub6.fading.los.model"),
+        (
+            {"bands": {"sub6": {"fading": {"los": {"model": "weibull"}}}}},
+            "bands.sub6.fading.los.model",
+        ),
         ({"city": 3}, "key 'city': expected a mapping"),
         ({"city": {"height_cap_m": None}}, None),
         ({"city": {"alpha": None}}, "must not be null"),

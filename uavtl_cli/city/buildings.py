@@ -60,7 +60,9 @@ def generate_buildings(city: dict, area_m: float, seed: int) -> CityLayout:
     return CityLayout(np.ascontiguousarray(boxes[keep]), area_m, float(pitch), float(width))
 
 
-def no_fly_mask(buildings: np.ndarray, altitude_m: float, cell_size_m: float, nx: int, ny: int) -> np.ndarray:
+def no_fly_mask(
+    buildings: np.ndarray, altitude_m: float, cell_size_m: float, nx: int, ny: int
+) -> np.ndarray:
     """Cells whose centre lies in a footprint of a building at or above the flight altitude."""
     mask = np.zeros((ny, nx), dtype=np.uint8)
     xs = (np.arange(nx) + 0.5) * cell_size_m
@@ -74,8 +76,9 @@ def no_fly_mask(buildings: np.ndarray, altitude_m: float, cell_size_m: float, nx
     return mask
 
 
-def p1410_los_probability(r_m: np.ndarray, h_tx: float, h_rx: float, alpha: float, beta: float,
-                          gamma: float) -> np.ndarray:
+def p1410_los_probability(
+    r_m: np.ndarray, h_tx: float, h_rx: float, alpha: float, beta: float, gamma: float
+) -> np.ndarray:
     """ITU-R P.1410 closed-form LoS probability at ground distance ``r_m`` (spec 2), for docs."""
     r = np.atleast_1d(np.asarray(r_m, dtype=float))
     out = np.ones_like(r)

@@ -12,8 +12,9 @@ def _inside(x: float, y: float, b: np.ndarray) -> np.ndarray:
     return (x > b[:, 0]) & (x < b[:, 2]) & (y > b[:, 1]) & (y < b[:, 3])
 
 
-def place_sites(positions_m: list[list[float]], height_m: float, buildings: np.ndarray,
-                area_m: float) -> np.ndarray:
+def place_sites(
+    positions_m: list[list[float]], height_m: float, buildings: np.ndarray, area_m: float
+) -> np.ndarray:
     """Sites as (B, 3) x, y, height [m]; a site inside a footprint moves to the nearest street
     point (just past the nearest wall), which keeps the layout editable and reproducible."""
     out = np.empty((len(positions_m), 3))
@@ -24,8 +25,10 @@ def place_sites(positions_m: list[list[float]], height_m: float, buildings: np.n
                 break
             x0, y0, x1, y1 = buildings[hit[0], :4]
             moves = [
-                (x0 - STREET_MARGIN_M, y), (x1 + STREET_MARGIN_M, y),
-                (x, y0 - STREET_MARGIN_M), (x, y1 + STREET_MARGIN_M),
+                (x0 - STREET_MARGIN_M, y),
+                (x1 + STREET_MARGIN_M, y),
+                (x, y0 - STREET_MARGIN_M),
+                (x, y1 + STREET_MARGIN_M),
             ]
             moves = [(mx, my) for mx, my in moves if 0.0 <= mx <= area_m and 0.0 <= my <= area_m]
             x, y = min(moves, key=lambda m: (m[0] - x) ** 2 + (m[1] - y) ** 2)

@@ -16,11 +16,20 @@ from uavtl_cli.errors import BadInputError
 def city_options(func):
     """Options that pick and override a scenario (shared by every command that needs a city)."""
 
-    @click.option("--env", default=None, metavar="NAME",
-                  help="Shipped scenario (suburban, urban, dense_urban, highrise, snarm_2km). "
-                       "[default: highrise]")
-    @click.option("--scenario", "scenario_file", type=click.Path(dir_okay=False), default=None,
-                  help="Scenario YAML file (see docs/scenario-schema.md) instead of --env.")
+    @click.option(
+        "--env",
+        default=None,
+        metavar="NAME",
+        help="Shipped scenario (suburban, urban, dense_urban, highrise, snarm_2km). "
+        "[default: highrise]",
+    )
+    @click.option(
+        "--scenario",
+        "scenario_file",
+        type=click.Path(dir_okay=False),
+        default=None,
+        help="Scenario YAML file (see docs/scenario-schema.md) instead of --env.",
+    )
     @click.option("--seed", type=int, default=None, help="City seed (overrides the scenario).")
     @click.option("--samples", type=int, default=None, help="Fading samples J per cell.")
     @click.option("--cell-size", type=float, default=None, help="Grid cell side [m].")
@@ -37,8 +46,11 @@ def resolve_city_config(env, scenario_file, seed, samples, cell_size) -> dict:
     from uavtl_cli.config.scenario import load_scenario, with_overrides
 
     cfg = load_scenario(env, scenario_file)
-    overrides = {k: v for k, v in (("seed", seed), ("map.samples", samples),
-                                   ("cell_size_m", cell_size)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("seed", seed), ("map.samples", samples), ("cell_size_m", cell_size))
+        if v is not None
+    }
     return with_overrides(cfg, overrides) if overrides else cfg
 
 
@@ -48,7 +60,9 @@ def parse_bands(text: str) -> list[str]:
     bands = [b.strip() for b in text.split(",") if b.strip()]
     unknown = [b for b in bands if b not in BANDS]
     if not bands or unknown:
-        raise BadInputError(f"unknown band '{', '.join(unknown) or text}' (choose from {', '.join(BANDS)})")
+        raise BadInputError(
+            f"unknown band '{', '.join(unknown) or text}' (choose from {', '.join(BANDS)})"
+        )
     return list(dict.fromkeys(bands))
 
 
@@ -67,23 +81,42 @@ def _summary_table(city, status: str, elapsed: float):
     from uavtl_cli.maps.summary import band_summary
 
     rows = band_summary(city)
-    table = Table(title=f"{city.cfg['name']} (seed {city.cfg['seed']}): {status} in {elapsed:.2f} s")
-    for col in ("band", "failure share", "mean SINR [dB]", "LoS share", "sub6/mmwave differ",
-                "mean samples", "build [s]"):
+    table = Table(
+        title=f"{city.cfg['name']} (seed {city.cfg['seed']}): {status} in {elapsed:.2f} s"
+    )
+    for col in (
+        "band",
+        "failure share",
+        "mean SINR [dB]",
+        "LoS share",
+        "sub6/mmwave differ",
+        "mean samples",
+        "build [s]",
+    ):
         table.add_column(col, justify="right" if col != "band" else "left")
     for r in rows:
         differ = "-" if r["failure_differs_share"] is None else f"{r['failure_differs_share']:.3f}"
-        table.add_row(r["band"], f"{r['failure_share']:.3f}", f"{r['mean_sinr_db']:.1f}",
-                      f"{r['los_share']:.3f}", differ, f"{r['mean_samples']:.0f}",
-                      f"{r['build_s']:.2f}")
+        table.add_row(
+            r["band"],
+            f"{r['failure_share']:.3f}",
+            f"{r['mean_sinr_db']:.1f}",
+            f"{r['los_share']:.3f}",
+            differ,
+            f"{r['mean_samples']:.0f}",
+            f"{r['build_s']:.2f}",
+        )
     return table
 
 
 @click.command("build-city")
 @city_options
 @click.option("--bands", default="sub6,mmwave", show_default=True, help="Bands to build.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None,
-              help="Map file [default: WORKDIR/cities/ENV-seedN.h5].")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Map file [default: WORKDIR/cities/ENV-seedN.h5].",
+)
 @click.option("--force", is_flag=True, help="Rebuild even if a valid file exists.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def build_city(env, scenario_file, seed, samples, cell_size, workdir, bands, out, force, quiet):
@@ -106,8 +139,9 @@ def build_city(env, scenario_file, seed, samples, cell_size, workdir, bands, out
     _check_writable(path)
     t0 = time.perf_counter()
     with progress_bar(quiet) as progress:
-        city, status = ensure_city_map(cfg, path, band_list, force=force,
-                                       progress=band_progress(progress))
+        city, status = ensure_city_map(
+            cfg, path, band_list, force=force, progress=band_progress(progress)
+        )
     elapsed = time.perf_counter() - t0
     console().print(_summary_table(city, status, elapsed))
     verb = "reused existing" if status == "reused" else "wrote"
@@ -116,10 +150,19 @@ def build_city(env, scenario_file, seed, samples, cell_size, workdir, bands, out
 
 @click.command("plot-city")
 @city_options
-@click.option("--map", "map_file", type=click.Path(dir_okay=False), default=None,
-              help="Plot this map file instead of the scenario's cached map.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None,
-              help="PNG path [default: WORKDIR/cities/ENV-seedN.png].")
+@click.option(
+    "--map",
+    "map_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Plot this map file instead of the scenario's cached map.",
+)
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="PNG path [default: WORKDIR/cities/ENV-seedN.png].",
+)
 def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, out):
     """Write a PNG: buildings and sites, and per band the SINR map with failure cells outlined.
 

@@ -11,8 +11,11 @@ import click
 DEFAULT_WORKDIR = "uavtl-work"
 
 workdir_option = click.option(
-    "--workdir", type=click.Path(file_okay=False, path_type=Path), envvar="UAVTL_WORKDIR",
-    default=DEFAULT_WORKDIR, show_default=True,
+    "--workdir",
+    type=click.Path(file_okay=False, path_type=Path),
+    envvar="UAVTL_WORKDIR",
+    default=DEFAULT_WORKDIR,
+    show_default=True,
     help="Work directory with cities/ and runs/ (env UAVTL_WORKDIR).",
 )
 
@@ -31,13 +34,26 @@ def console():
 
 def progress_bar(quiet: bool):
     """One rich Progress for a long loop; silent when quiet or when stdout is not a terminal."""
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     disable = quiet or not console().is_terminal or bool(os.environ.get("UAVTL_NO_PROGRESS"))
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), TimeRemainingColumn(), console=console(),
-                    disable=disable, transient=False)
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console(),
+        disable=disable,
+        transient=False,
+    )
 
 
 def band_progress(progress) -> Callable[[str, int, int], None]:

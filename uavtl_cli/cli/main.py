@@ -25,8 +25,13 @@ class UavtlGroup(click.Group):
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         try:
-            rv = super().main(args=args, prog_name=prog_name or "uavtl", complete_var=complete_var,
-                              standalone_mode=False, **extra)
+            rv = super().main(
+                args=args,
+                prog_name=prog_name or "uavtl",
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
         except click.ClickException as exc:
             _fail(exc.format_message(), exc.exit_code)
         except UavtlError as exc:

@@ -84,7 +84,9 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
     if kind == "floats":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of numbers")
-        return [_check_leaf(Field("float", None, ""), v, _item(where, i)) for i, v in enumerate(value)]
+        return [
+            _check_leaf(Field("float", None, ""), v, _item(where, i)) for i, v in enumerate(value)
+        ]
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of [x, y] pairs")
@@ -106,7 +108,9 @@ def _check_range(field: Field, value: float, where: str) -> None:
         raise BadInputError(f"{where}: {value:g} is out of range (must be <= {hi:g})")
 
 
-def _merge(schema: Schema, base: dict[str, Any], data: dict[str, Any], source: str, prefix: str) -> None:
+def _merge(
+    schema: Schema, base: dict[str, Any], data: dict[str, Any], source: str, prefix: str
+) -> None:
     """Validate ``data`` against ``schema`` and write it over ``base`` in place."""
     for key, value in data.items():
         path = f"{prefix}{key}"
@@ -171,7 +175,9 @@ def load_scenario(env: str | None = None, path: str | Path | None = None) -> dic
     return resolve(_read_yaml(text, f"scenarios/{env}.yaml"), f"scenarios/{env}.yaml")
 
 
-def with_overrides(cfg: dict[str, Any], overrides: dict[str, Any], source: str = "command line") -> dict[str, Any]:
+def with_overrides(
+    cfg: dict[str, Any], overrides: dict[str, Any], source: str = "command line"
+) -> dict[str, Any]:
     """Apply dotted-key overrides (``{"map.samples": 100}``) with the same validation as YAML."""
     nested: dict[str, Any] = {}
     for dotted, value in overrides.items():

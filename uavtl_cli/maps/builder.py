@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -112,8 +113,16 @@ def _fading_codes(band: dict) -> tuple[np.ndarray, np.ndarray]:
     return kinds, params
 
 
-def compute_outage(mean_power_mw: np.ndarray, los: np.ndarray, band: dict, mp: dict, key: int,
-                   noise_mw: float, chunk: int = 1000, on_chunk: Callable[[int], None] | None = None):
+def compute_outage(
+    mean_power_mw: np.ndarray,
+    los: np.ndarray,
+    band: dict,
+    mp: dict,
+    key: int,
+    noise_mw: float,
+    chunk: int = 1000,
+    on_chunk: Callable[[int, int], None] | None = None,
+):
     """Run the kernel over cells in chunks (for progress); chunking never changes the result."""
     from uavtl_cli.maps.kernel import ASSOCIATION_CODES, outage_kernel
 
@@ -124,26 +133,39 @@ def compute_outage(mean_power_mw: np.ndarray, los: np.ndarray, band: dict, mp: d
     for start in range(0, n_cells, chunk):
         stop = min(start + chunk, n_cells)
         a, b, c = outage_kernel(
-            np.ascontiguousarray(mean_power_mw[start:stop]), np.ascontiguousarray(los[start:stop]),
-            kinds, params, float(noise_mw), 10.0 ** (mp["sinr_threshold_db"] / 10.0),
-            int(mp["samples"]), np.uint64(key), start, ASSOCIATION_CODES[mp["association"]],
-            bool(mp["adaptive"]), int(mp["adaptive_min_samples"]), float(mp["outage_threshold"]),
-            float(mp["adaptive_margin"]), float(mp["adaptive_z"]),
+            np.ascontiguousarray(mean_power_mw[start:stop]),
+            np.ascontiguousarray(los[start:stop]),
+            kinds,
+            params,
+            float(noise_mw),
+            10.0 ** (mp["sinr_threshold_db"] / 10.0),
+            int(mp["samples"]),
+            np.uint64(key),
+            start,
+            ASSOCIATION_CODES[mp["association"]],
+            bool(mp["adaptive"]),
+            int(mp["adaptive_min_samples"]),
+            float(mp["outage_threshold"]),
+            float(mp["adaptive_margin"]),
+            float(mp["adaptive_z"]),
         )
         p_out[start:stop], sinr_db[start:stop], used[start:stop] = a, b, c
         if on_chunk is not None:
-            on_chunk(stop - start)
+            on_chunk(stop, n_cells)
     return p_out, sinr_db, used
 
 
-def build_city_map(cfg: dict, bands: Sequence[str] = BANDS, progress: ProgressFn | None = None) -> CityMap:
+def build_city_map(
+    cfg: dict, bands: Sequence[str] = BANDS, progress: ProgressFn | None = None
+) -> CityMap:
     """Generate the city and compute the requested bands' maps (the expensive step)."""
     from uavtl_cli.maps.rng import stream_key
     from uavtl_cli.radio.los import line_of_sight
 
     layout = generate_buildings(cfg["city"], cfg["area_m"], cfg["seed"])
-    sites = place_sites(cfg["sites"]["positions_m"], cfg["sites"]["height_m"], layout.buildings,
-                        cfg["area_m"])
+    sites = place_sites(
+        cfg["sites"]["positions_m"], cfg["sites"]["height_m"], layout.buildings, cfg["area_m"]
+    )
     ny, nx = grid_shape(cfg)
     points = cell_centres(cfg)
     site_los = line_of_sight(sites, points, layout.buildings, cfg["area_m"])
@@ -154,20 +176,21 @@ def build_city_map(cfg: dict, bands: Sequence[str] = BANDS, progress: ProgressFn
         t0 = time.perf_counter()
         band = cfg["bands"][name]
         power_dbm, los = mean_received_power_dbm(
-            band, sites, points, site_los, cfg["sites"]["sector_azimuths_deg"], cfg["altitude_m"],
-            shadow_rng_seed=cfg["seed"], band_name=name,
+            band,
+            sites,
+            points,
+            site_los,
+            cfg["sites"]["sector_azimuths_deg"],
+            cfg["altitude_m"],
+            shadow_rng_seed=cfg["seed"],
+            band_name=name,
         )
         noise_mw = 10.0 ** (noise_dbm(band) / 10.0) if mp["noise"] else 0.0
         key = int(stream_key(cfg["seed"], stream_id(f"map.{name}")))
-        done = [0]
-
-        def tick(n: int, _name: str = name) -> None:
-            done[0] += n
-            if progress is not None:
-                progress(_name, done[0], points.shape[0])
-
-        p_out, sinr_db, used = compute_outage(10.0 ** (power_dbm / 10.0), los, band, mp, key,
-                                              noise_mw, on_chunk=tick)
+        tick = None if progress is None else functools.partial(progress, name)
+        p_out, sinr_db, used = compute_outage(
+            10.0 ** (power_dbm / 10.0), los, band, mp, key, noise_mw, on_chunk=tick
+        )
         shape = (ny, nx)
         p_out = p_out.reshape(shape).astype(np.float32)
         city.bands[name] = BandMap(

@@ -81,12 +81,18 @@ def write_city_map(city: CityMap, path: str | Path) -> Path:
             f.attrs["scenario_yaml"] = to_yaml(city.cfg)
             f.attrs["env"] = city.cfg["name"]
             f.attrs["seed"] = city.cfg["seed"]
-            f.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+            f.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(
+                timespec="seconds"
+            )
             f.attrs["bands"] = ",".join(city.bands)
             g = f.create_group("city")
             g.create_dataset("buildings", data=city.buildings.astype(np.float64), **opts)
-            bs = g.create_dataset("base_stations", data=city.base_stations.astype(np.float64), **opts)
-            bs.attrs["sector_azimuths_deg"] = np.asarray(city.cfg["sites"]["sector_azimuths_deg"], float)
+            bs = g.create_dataset(
+                "base_stations", data=city.base_stations.astype(np.float64), **opts
+            )
+            bs.attrs["sector_azimuths_deg"] = np.asarray(
+                city.cfg["sites"]["sector_azimuths_deg"], float
+            )
             g.create_dataset("no_fly", data=city.no_fly.astype(np.uint8), **opts)
             grid = f.create_group("grid")
             grid.attrs["cell_size_m"] = float(city.cfg["cell_size_m"])
@@ -110,7 +116,9 @@ def write_city_map(city: CityMap, path: str | Path) -> Path:
     return path
 
 
-def read_city_map(path: str | Path, cfg: dict | None = None, bands: Sequence[str] | None = None) -> CityMap:
+def read_city_map(
+    path: str | Path, cfg: dict | None = None, bands: Sequence[str] | None = None
+) -> CityMap:
     """Read and validate a map file. With ``cfg`` the file must have been built from it (same
     config hash); ``bands`` must all be present. Any problem raises ``CacheError``."""
     import h5py
@@ -171,7 +179,9 @@ def _read_open(f, path: Path, cfg: dict | None, bands: Sequence[str] | None) -> 
             arr = _dataset(f, f"bands/{name}/{ds}", dtype, path)
             expected = (len(sites), ny, nx) if ds == "los" else (ny, nx)
             if arr.shape != expected:
-                raise CacheError(f"{path}: bands/{name}/{ds} has shape {arr.shape}, expected {expected}")
+                raise CacheError(
+                    f"{path}: bands/{name}/{ds} has shape {arr.shape}, expected {expected}"
+                )
             arrays[ds] = arr
         attrs = {k: _plain(v) for k, v in g.attrs.items()}
         city.bands[name] = BandMap(**arrays, attrs=attrs, build_s=float(attrs.pop("build_s", 0.0)))
@@ -200,8 +210,9 @@ def default_map_path(workdir: Path, cfg: dict) -> Path:
     return workdir / "cities" / f"{cfg['name']}-seed{cfg['seed']}.h5"
 
 
-def ensure_city_map(cfg: dict, path: str | Path, bands: Sequence[str], force: bool = False,
-                    progress=None) -> tuple[CityMap, str]:
+def ensure_city_map(
+    cfg: dict, path: str | Path, bands: Sequence[str], force: bool = False, progress=None
+) -> tuple[CityMap, str]:
     """Reuse a valid file at ``path`` or (re)build it. Returns the map and what happened:
     ``"reused"``, ``"built"`` or ``"rebuilt (<reason>)"``."""
     from uavtl_cli.maps.builder import build_city_map

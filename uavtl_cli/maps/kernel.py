@@ -111,8 +111,23 @@ def _should_stop(count, n, threshold, margin, z):
 
 
 @nb.njit(cache=True, parallel=True)
-def outage_kernel(mean_power, los, kinds, params, noise, sinr_threshold, n_samples, key,
-                  cell_offset, association, adaptive, min_samples, outage_threshold, margin, z):
+def outage_kernel(
+    mean_power,
+    los,
+    kinds,
+    params,
+    noise,
+    sinr_threshold,
+    n_samples,
+    key,
+    cell_offset,
+    association,
+    adaptive,
+    min_samples,
+    outage_threshold,
+    margin,
+    z,
+):
     """Per-cell outage probability, dB of the mean serving SINR, and samples used.
 
     mean_power: (C, K) float64 mean received power per link [mW]; los: (C, K) uint8 selects the

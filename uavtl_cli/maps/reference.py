@@ -21,8 +21,15 @@ def _fading(rng: np.random.Generator, kind: str, k_lin: float, m: float, shape) 
     return rng.gamma(m, 1.0 / m, shape)
 
 
-def outage_numpy(mean_power: np.ndarray, los: np.ndarray, band: dict, mp: dict, noise: float,
-                 seed: int = 0, max_block_bytes: int = 256 * 2**20) -> tuple[np.ndarray, np.ndarray]:
+def outage_numpy(
+    mean_power: np.ndarray,
+    los: np.ndarray,
+    band: dict,
+    mp: dict,
+    noise: float,
+    seed: int = 0,
+    max_block_bytes: int = 256 * 2**20,
+) -> tuple[np.ndarray, np.ndarray]:
     """P_out and dB of the mean serving SINR per cell, fixed J samples (no adaptivity)."""
     rng = np.random.default_rng(seed)
     n_cells, n_links = mean_power.shape

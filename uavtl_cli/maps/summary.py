@@ -16,13 +16,15 @@ def band_summary(city: CityMap) -> list[dict]:
     rows = []
     for name, bm in city.bands.items():
         sinr = bm.mean_sinr_db[np.isfinite(bm.mean_sinr_db)]
-        rows.append({
-            "band": name,
-            "failure_share": float(bm.failure.mean()),
-            "mean_sinr_db": float(sinr.mean()) if sinr.size else float("nan"),
-            "los_share": float(bm.los.mean()),
-            "failure_differs_share": differ,
-            "mean_samples": float(bm.samples_used.mean()),
-            "build_s": float(bm.build_s),
-        })
+        rows.append(
+            {
+                "band": name,
+                "failure_share": float(bm.failure.mean()),
+                "mean_sinr_db": float(sinr.mean()) if sinr.size else float("nan"),
+                "los_share": float(bm.los.mean()),
+                "failure_differs_share": differ,
+                "mean_samples": float(bm.samples_used.mean()),
+                "build_s": float(bm.build_s),
+            }
+        )
     return rows

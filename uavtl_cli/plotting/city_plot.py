@@ -16,8 +16,17 @@ def _draw_sites(ax, city: CityMap) -> None:
     for x, y, _h in city.base_stations:
         for a in az:
             ax.plot([x, x + arm * np.cos(a)], [y, y + arm * np.sin(a)], color="red", lw=1.0)
-    ax.scatter(city.base_stations[:, 0], city.base_stations[:, 1], marker="^", s=60,
-               color="red", edgecolor="white", linewidth=0.8, zorder=5, label="BS site")
+    ax.scatter(
+        city.base_stations[:, 0],
+        city.base_stations[:, 1],
+        marker="^",
+        s=60,
+        color="red",
+        edgecolor="white",
+        linewidth=0.8,
+        zorder=5,
+        label="BS site",
+    )
 
 
 def plot_city_map(city: CityMap, path: str | Path) -> Path:
@@ -31,8 +40,9 @@ def plot_city_map(city: CityMap, path: str | Path) -> Path:
 
     area = city.cfg["area_m"]
     bands = list(city.bands)
-    fig, axes = plt.subplots(1, 1 + len(bands), figsize=(5.2 * (1 + len(bands)), 4.8),
-                             constrained_layout=True)
+    fig, axes = plt.subplots(
+        1, 1 + len(bands), figsize=(5.2 * (1 + len(bands)), 4.8), constrained_layout=True
+    )
     axes = np.atleast_1d(axes)
     ax = axes[0]
     b = city.buildings
@@ -54,10 +64,10 @@ def plot_city_map(city: CityMap, path: str | Path) -> Path:
         im = ax.imshow(sinr, origin="lower", extent=ext, cmap="viridis", interpolation="nearest")
         fig.colorbar(im, ax=ax, label="mean SINR [dB]", shrink=0.85)
         if bm.failure.any() and not bm.failure.all():
-            ax.contour(centres_x, centres_y, bm.failure, levels=[0.5], colors="red",
-                       linewidths=1.0)
-        ax.contourf(centres_x, centres_y, bm.failure, levels=[0.5, 1.5], colors="none",
-                    hatches=["////"])
+            ax.contour(centres_x, centres_y, bm.failure, levels=[0.5], colors="red", linewidths=1.0)
+        ax.contourf(
+            centres_x, centres_y, bm.failure, levels=[0.5, 1.5], colors="none", hatches=["////"]
+        )
         _draw_sites(ax, city)
         freq = bm.attrs.get("frequency_hz", 0.0) / 1e9
         ax.set_title(f"{name} ({freq:g} GHz): failure share {bm.failure.mean():.1%}")

@@ -34,9 +34,16 @@ def link_geometry(sites: np.ndarray, points: np.ndarray, azimuths_deg: list[floa
     return d3d, theta, phi, site_of_link
 
 
-def mean_received_power_dbm(band: dict, sites: np.ndarray, points: np.ndarray,
-                            site_los: np.ndarray, azimuths_deg: list[float], altitude_m: float,
-                            shadow_rng_seed: int | None = None, band_name: str = "") -> tuple[np.ndarray, np.ndarray]:
+def mean_received_power_dbm(
+    band: dict,
+    sites: np.ndarray,
+    points: np.ndarray,
+    site_los: np.ndarray,
+    azimuths_deg: list[float],
+    altitude_m: float,
+    shadow_rng_seed: int | None = None,
+    band_name: str = "",
+) -> tuple[np.ndarray, np.ndarray]:
     """(M, K) mean received power [dBm] and (M, K) LoS flags for M points and K links."""
     d3d, theta, phi, site_of_link = link_geometry(sites, points, azimuths_deg)
     los = site_los.T[:, site_of_link]  # (M, K)
@@ -50,5 +57,7 @@ def mean_received_power_dbm(band: dict, sites: np.ndarray, points: np.ndarray,
         rng = rng_for(shadow_rng_seed, f"shadowing.{band_name}")
         # One large-scale draw per (point, site): the sectors of a site share the same path.
         draw = rng.standard_normal(site_los.T.shape)[:, site_of_link]
-        power = power + np.where(los == 1, sigma_los, band["path_loss"]["shadow_sigma_nlos_db"]) * draw
+        power = (
+            power + np.where(los == 1, sigma_los, band["path_loss"]["shadow_sigma_nlos_db"]) * draw
+        )
     return power, los

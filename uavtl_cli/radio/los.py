@@ -82,8 +82,19 @@ def _blocked(x0, y0, z0, x1, y1, z1, boxes, starts, items, grid_origin, bucket, 
         b = iy * nbx + ix
         for j in range(starts[b], starts[b + 1]):
             k = items[j]
-            if segment_hits_box(x0, y0, z0, x1, y1, z1,
-                                boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3], boxes[k, 4]):
+            if segment_hits_box(
+                x0,
+                y0,
+                z0,
+                x1,
+                y1,
+                z1,
+                boxes[k, 0],
+                boxes[k, 1],
+                boxes[k, 2],
+                boxes[k, 3],
+                boxes[k, 4],
+            ):
                 return True
         if ix == ix_end and iy == iy_end:
             break
@@ -108,9 +119,22 @@ def _los_kernel(sites, points, boxes, starts, items, grid_origin, bucket, nbx, n
     out = np.empty((n_sites, n_pts), dtype=np.uint8)
     for p in nb.prange(n_pts):
         for s in range(n_sites):
-            blocked = _blocked(sites[s, 0], sites[s, 1], sites[s, 2],
-                               points[p, 0], points[p, 1], points[p, 2],
-                               boxes, starts, items, grid_origin, bucket, nbx, nby, h_max)
+            blocked = _blocked(
+                sites[s, 0],
+                sites[s, 1],
+                sites[s, 2],
+                points[p, 0],
+                points[p, 1],
+                points[p, 2],
+                boxes,
+                starts,
+                items,
+                grid_origin,
+                bucket,
+                nbx,
+                nby,
+                h_max,
+            )
             out[s, p] = 0 if blocked else 1
     return out
 
@@ -123,9 +147,19 @@ def los_brute_force(sites, points, boxes):
     for p in nb.prange(n_pts):
         for s in range(n_sites):
             for k in range(boxes.shape[0]):
-                if segment_hits_box(sites[s, 0], sites[s, 1], sites[s, 2],
-                                    points[p, 0], points[p, 1], points[p, 2],
-                                    boxes[k, 0], boxes[k, 1], boxes[k, 2], boxes[k, 3], boxes[k, 4]):
+                if segment_hits_box(
+                    sites[s, 0],
+                    sites[s, 1],
+                    sites[s, 2],
+                    points[p, 0],
+                    points[p, 1],
+                    points[p, 2],
+                    boxes[k, 0],
+                    boxes[k, 1],
+                    boxes[k, 2],
+                    boxes[k, 3],
+                    boxes[k, 4],
+                ):
                     out[s, p] = 0
                     break
     return out
@@ -148,8 +182,9 @@ def _bucket_index(boxes: np.ndarray, origin: float, bucket: float, nb_side: int)
     return starts, items
 
 
-def line_of_sight(sites: np.ndarray, points: np.ndarray, boxes: np.ndarray, area_m: float,
-                  bucket_m: float = 25.0) -> np.ndarray:
+def line_of_sight(
+    sites: np.ndarray, points: np.ndarray, boxes: np.ndarray, area_m: float, bucket_m: float = 25.0
+) -> np.ndarray:
     """LoS flags (B, M) uint8 for B sites (x, y, z) and M points (x, y, z) in a square area."""
     sites = np.ascontiguousarray(sites, dtype=np.float64)
     points = np.ascontiguousarray(points, dtype=np.float64)
@@ -159,5 +194,6 @@ def line_of_sight(sites: np.ndarray, points: np.ndarray, boxes: np.ndarray, area
     nb_side = max(1, int(np.ceil(area_m / bucket_m)))
     starts, items = _bucket_index(boxes, 0.0, bucket_m, nb_side)
     h_max = float(boxes[:, 4].max())
-    return _los_kernel(sites, points, boxes, starts, items, 0.0, float(bucket_m), nb_side, nb_side,
-                       h_max)
+    return _los_kernel(
+        sites, points, boxes, starts, items, 0.0, float(bucket_m), nb_side, nb_side, h_max
+    )

@@ -13,13 +13,22 @@ def uma_av_db(d3d_m: np.ndarray, fc_ghz: float, h_ut_m: float, los: np.ndarray) 
     """
     d = np.maximum(np.asarray(d3d_m, dtype=float), 1.0)
     pl_los = 28.0 + 22.0 * np.log10(d) + 20.0 * np.log10(fc_ghz)
-    pl_nlos = (-17.5 + (46.0 - 7.0 * np.log10(h_ut_m)) * np.log10(d)
-               + 20.0 * np.log10(40.0 * np.pi * fc_ghz / 3.0))
+    pl_nlos = (
+        -17.5
+        + (46.0 - 7.0 * np.log10(h_ut_m)) * np.log10(d)
+        + 20.0 * np.log10(40.0 * np.pi * fc_ghz / 3.0)
+    )
     return np.where(los, pl_los, pl_nlos)
 
 
-def power_law_db(d3d_m: np.ndarray, los: np.ndarray, x_los: float, x_nlos: float,
-                 alpha_los: float, alpha_nlos: float) -> np.ndarray:
+def power_law_db(
+    d3d_m: np.ndarray,
+    los: np.ndarray,
+    x_los: float,
+    x_nlos: float,
+    alpha_los: float,
+    alpha_nlos: float,
+) -> np.ndarray:
     """L(d) = X d^-alpha as a loss in dB: -10 log10(X) + 10 alpha log10(d)."""
     d = np.maximum(np.asarray(d3d_m, dtype=float), 1.0)
     pl_los = -10.0 * np.log10(x_los) + 10.0 * alpha_los * np.log10(d)
