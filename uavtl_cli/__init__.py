@@ -2,8 +2,9 @@
 
 The package is layered along the pipeline: ``config`` (scenarios) -> ``city`` (buildings, sites)
 -> ``radio`` (path loss, antennas, LoS) -> ``maps`` (Monte Carlo outage maps, HDF5 cache) ->
-``cli``. Heavy modules (Numba kernels, h5py, matplotlib) are imported lazily so that
-``import uavtl_cli`` and ``uavtl --help`` stay fast.
+``sim`` (constrained MDP) -> ``policies`` (yardsticks, agents) -> ``evaluation`` -> ``cli``.
+Heavy modules (Numba kernels, h5py, matplotlib) are imported lazily so that ``uavtl --help``
+stays fast. Importing the package registers the Gymnasium id ``uavtl/UAVPath-v0`` (spec 12).
 """
 
 from __future__ import annotations
@@ -11,3 +12,13 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]
+
+
+def _register_gymnasium() -> None:
+    import gymnasium
+
+    if "uavtl/UAVPath-v0" not in gymnasium.registry:
+        gymnasium.register(id="uavtl/UAVPath-v0", entry_point="uavtl_cli.sim.env:UAVPathEnv")
+
+
+_register_gymnasium()

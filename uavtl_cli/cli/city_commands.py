@@ -54,6 +54,26 @@ def resolve_city_config(env, scenario_file, seed, samples, cell_size) -> dict:
     return with_overrides(cfg, overrides) if overrides else cfg
 
 
+def load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file=None):
+    """The city for a command: ``--map FILE`` (which must match the scenario when one is named),
+    else the scenario's cached map, built first if missing or stale (both bands)."""
+    from uavtl_cli.maps.builder import BANDS
+    from uavtl_cli.maps.cache import default_map_path, ensure_city_map, read_city_map
+
+    named = env is not None or scenario_file is not None or seed is not None or samples is not None
+    if map_file:
+        cfg = None
+        if named or cell_size is not None:
+            cfg = resolve_city_config(env, scenario_file, seed, samples, cell_size)
+        return read_city_map(map_file, cfg)
+    cfg = resolve_city_config(env, scenario_file, seed, samples, cell_size)
+    path = default_map_path(workdir, cfg)
+    _check_writable(path)
+    with progress_bar(False) as progress:
+        city, _ = ensure_city_map(cfg, path, list(BANDS), progress=band_progress(progress))
+    return city
+
+
 def parse_bands(text: str) -> list[str]:
     from uavtl_cli.maps.builder import BANDS
 
@@ -119,7 +139,15 @@ def _summary_table(city, status: str, elapsed: float):
 )
 @click.option("--force", is_flag=True, help="Rebuild even if a valid file exists.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def build_city(env, scenario_file, seed, samples, cell_size, workdir, bands, out, force, quiet):
+@click.option(
+    "--check/--no-check",
+    default=True,
+    show_default=True,
+    help="After a build, report the spec-8 checks (oracle and greedy success).",
+)
+def build_city(
+    env, scenario_file, seed, samples, cell_size, workdir, bands, out, force, quiet, check
+):
     """Generate a city, place its sites and compute the outage maps (cached in HDF5).
 
     A valid existing file (same resolved config hash) is reused; a stale or damaged one is
@@ -146,6 +174,11 @@ def build_city(env, scenario_file, seed, samples, cell_size, workdir, bands, out
     console().print(_summary_table(city, status, elapsed))
     verb = "reused existing" if status == "reused" else "wrote"
     console().print(f"{verb} {path}" + ("" if status in ("reused", "built") else f" [{status}]"))
+    if check and status != "reused":
+        from uavtl_cli.cli.eval_commands import validity_table
+        from uavtl_cli.evaluation.evaluate import scenario_validity
+
+        console().print(validity_table(city, scenario_validity(city)))
 
 
 @click.command("plot-city")
@@ -173,20 +206,14 @@ def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, o
       uavtl plot-city --env highrise
       uavtl plot-city --map uavtl-work/cities/urban-seed0.h5 --out urban.png
     """
-    from uavtl_cli.maps.builder import BANDS
-    from uavtl_cli.maps.cache import default_map_path, ensure_city_map, read_city_map
+    from uavtl_cli.maps.cache import default_map_path
     from uavtl_cli.plotting.city_plot import plot_city_map
 
+    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
     if map_file:
-        city = read_city_map(map_file)
         default_png = Path(map_file).with_suffix(".png")
     else:
-        cfg = resolve_city_config(env, scenario_file, seed, samples, cell_size)
-        path = default_map_path(workdir, cfg)
-        _check_writable(path)
-        with progress_bar(False) as progress:
-            city, _ = ensure_city_map(cfg, path, list(BANDS), progress=band_progress(progress))
-        default_png = path.with_suffix(".png")
+        default_png = default_map_path(workdir, city.cfg).with_suffix(".png")
     png = Path(out) if out else default_png
     _check_writable(png)
     plot_city_map(city, png)

@@ -29,6 +29,8 @@ def console():
         from rich.console import Console
 
         _console = Console(highlight=False)
+        if not _console.is_terminal:  # pipes and logs: wide enough for the result tables
+            _console = Console(highlight=False, width=200)
     return _console
 
 

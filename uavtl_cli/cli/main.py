@@ -54,14 +54,18 @@ def cli() -> None:
     Pipeline:
       uavtl build-city --env highrise     # city, sites and outage maps (HDF5 cache)
       uavtl plot-city --env highrise      # PNG of buildings, sites and SINR/failure maps
+      uavtl check-city --env highrise     # spec-8 checks: oracle and greedy success
+      uavtl eval --policy oracle --policy greedy --env highrise --band sub6
+      uavtl plot-paths --env highrise --band mmwave --policy oracle
     """
 
 
 def _register() -> None:
     from uavtl_cli.cli.city_commands import build_city, plot_city
+    from uavtl_cli.cli.eval_commands import check_city, eval_command, plot_paths
 
-    cli.add_command(build_city)
-    cli.add_command(plot_city)
+    for command in (build_city, plot_city, check_city, eval_command, plot_paths):
+        cli.add_command(command)
 
 
 _register()

@@ -144,6 +144,11 @@ def _check_consistency(cfg: dict[str, Any], source: str) -> None:
             raise BadInputError(
                 f"{source}: key 'bands.{band}.array.n_horizontal': a ULA has one column"
             )
+    mission = cfg["mission"]
+    if mission["directions"] not in (4, 8):
+        raise BadInputError(f"{source}: key 'mission.directions': must be 4 or 8")
+    if len(mission["goal_m"]) != 2 or not all(0.0 <= v <= area for v in mission["goal_m"]):
+        raise BadInputError(f"{source}: key 'mission.goal_m': expected [x, y] inside the area")
     if cfg["sites"]["height_m"] >= cfg["altitude_m"]:
         raise BadInputError(f"{source}: key 'sites.height_m': must be below altitude_m")
 

@@ -215,6 +215,27 @@ SCHEMA: Schema = {
         ),
         "adaptive_z": Field("float", 4.0, "standard errors of safety beyond the band", 0.0),
     },
+    "mission": {
+        "goal_m": Field("floats", [700.0, 800.0], "goal centre q_F = [x, y] [m]"),
+        "goal_half_width_m": Field(
+            "float", 30.0, "goal square: abs(x - x_F) <= w and abs(y - y_F) <= w [m]", 0.0
+        ),
+        "step_m": Field(
+            "float", 10.0, "distance of one move, V dt [m]", 0.0, exclusive_minimum=True
+        ),
+        "max_steps": Field("int", 100, "N_max: steps before truncation", 1, 100_000),
+        "failure_budget": Field("int", 10, "d_th: failures allowed for a success", 0, 100_000),
+        "move_penalty": Field("float", 0.5, "cost of every move", 0.0),
+        "failure_penalty": Field(
+            "float", 1.0, "lambda_d: reward weight of a failure (unconstrained agents)", 0.0
+        ),
+        "directions": Field("int", 4, "4 (axis moves) or 8 (plus diagonals)", 4, 8),
+        "terminate_on_violation": Field("bool", False, "end the episode when failures exceed d_th"),
+    },
+    "evaluation": {
+        "episodes": Field("int", 500, "evaluation episodes (fixed starts)", 1, 1_000_000),
+        "seed": Field("int", 20220501, "seed of the fixed evaluation starts", 0, 2**63 - 1),
+    },
 }
 
 # Sections that determine the maps; their resolved values form the cache key.

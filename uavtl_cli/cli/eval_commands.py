@@ -1,0 +1,217 @@
+"""``uavtl eval``, ``uavtl check-city`` and ``uavtl plot-paths``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavtl_cli.cli.city_commands import city_options, load_city
+from uavtl_cli.cli.common import console
+
+band_option = click.option(
+    "--band",
+    type=click.Choice(["sub6", "mmwave"]),
+    default="sub6",
+    show_default=True,
+    help="Radio band of the failure map.",
+)
+map_option = click.option(
+    "--map",
+    "map_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Use this map file; it must have been built for the scenario.",
+)
+
+
+@click.command("eval")
+@city_options
+@band_option
+@map_option
+@click.option(
+    "--policy",
+    "policies",
+    multiple=True,
+    metavar="NAME",
+    help="oracle, greedy or random; repeat for one table. [default: all three]",
+)
+@click.option(
+    "--episodes",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Evaluation episodes from the fixed starts. [default: 500]",
+)
+@click.option(
+    "--d-th",
+    "d_th",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Failure budget d_th. [default: the scenario's, 10]",
+)
+@click.option(
+    "--eval-seed",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Seed of the fixed starts. [default: the scenario's]",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/ENV-BAND].",
+)
+def eval_command(
+    env,
+    scenario_file,
+    seed,
+    samples,
+    cell_size,
+    workdir,
+    band,
+    map_file,
+    policies,
+    episodes,
+    d_th,
+    eval_seed,
+    out_dir,
+):
+    """Evaluate policies from the fixed evaluation starts and write the tables.
+
+    Every policy in one call shares the same starts and the oracle's solution of them, so the
+    normalised success is success / oracle success on the same starts (spec 11).
+
+    \b
+    Examples:
+      uavtl eval --policy oracle --policy greedy --policy random --env highrise --band sub6
+      uavtl eval --env urban --band mmwave --episodes 200 --d-th 5 --out results/urban-mm
+    """
+    from uavtl_cli.evaluation.evaluate import evaluate
+    from uavtl_cli.evaluation.tables import rich_table, write_tables
+    from uavtl_cli.policies import YARDSTICKS, make_yardstick
+    from uavtl_cli.sim.world import world_from_city
+
+    chosen = [make_yardstick(p) for p in (policies or YARDSTICKS)]
+    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
+    world = world_from_city(city, band, d_th)
+    ev = city.cfg["evaluation"]
+    rows = evaluate(
+        world, chosen, episodes or ev["episodes"], ev["seed"] if eval_seed is None else eval_seed
+    )
+    out = Path(out_dir) if out_dir else Path(workdir) / "eval" / f"{world.env}-{band}"
+    title = f"{world.env} / {band}, d_th = {world.failure_budget}"
+    paths = write_tables(rows, out, caption=f"Evaluation: {title}")
+    console().print(rich_table(rows, title))
+    console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
+
+
+def validity_table(city, results: list[dict]):
+    from rich.table import Table
+
+    table = Table(title=f"{city.cfg['name']}: scenario validity (spec 8)")
+    for col in (
+        "band",
+        "oracle",
+        "greedy",
+        "greedy/oracle",
+        "failure share",
+        "bands differ",
+        "checks",
+    ):
+        table.add_column(col, justify="left" if col in ("band", "checks") else "right")
+    for r in results:
+        failed = [k for k, ok in r["checks"].items() if not ok]
+        verdict = "all pass" if not failed else "FAIL: " + "; ".join(failed)
+        differ = "-" if r["bands_differ"] is None else f"{r['bands_differ']:.3f}"
+        table.add_row(
+            r["band"],
+            f"{r['oracle_success']:.3f}",
+            f"{r['greedy_success']:.3f}",
+            f"{r['greedy_over_oracle']:.3f}",
+            f"{r['failure_share']:.3f}",
+            differ,
+            verdict,
+        )
+    return table
+
+
+@click.command("check-city")
+@city_options
+@map_option
+def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
+    """Check spec 8 on the standard starts: oracle and greedy success, failure share, bands
+    differing. Exit code 1 if a check fails.
+
+    \b
+    Examples:
+      uavtl check-city --env highrise
+      uavtl check-city --scenario my_city.yaml
+    """
+    import sys
+
+    from uavtl_cli.evaluation.evaluate import scenario_validity
+
+    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
+    results = scenario_validity(city)
+    console().print(validity_table(city, results))
+    if not all(all(r["checks"].values()) for r in results):
+        sys.exit(1)
+
+
+@click.command("plot-paths")
+@city_options
+@band_option
+@map_option
+@click.option("--policy", default="oracle", show_default=True, help="oracle, greedy or random.")
+@click.option(
+    "--starts",
+    "n_starts",
+    type=click.IntRange(min=1, max=500),
+    default=12,
+    show_default=True,
+    help="How many of the evaluation starts to draw.",
+)
+@click.option("--d-th", "d_th", type=click.IntRange(min=0), default=None, help="Failure budget.")
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="PNG [default: WORKDIR/plots/ENV-BAND-POLICY-paths.png].",
+)
+def plot_paths(
+    env,
+    scenario_file,
+    seed,
+    samples,
+    cell_size,
+    workdir,
+    band,
+    map_file,
+    policy,
+    n_starts,
+    d_th,
+    out,
+):
+    """Draw a policy's paths from evaluation starts over the failure map.
+
+    \b
+    Examples:
+      uavtl plot-paths --env highrise --band mmwave --policy oracle --starts 20
+      uavtl plot-paths --env urban --band sub6 --policy greedy
+    """
+    from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+    from uavtl_cli.plotting.paths_plot import plot_paths_png
+    from uavtl_cli.policies import make_yardstick
+    from uavtl_cli.sim.world import world_from_city
+
+    chosen = make_yardstick(policy)
+    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
+    world = world_from_city(city, band, d_th)
+    ev = city.cfg["evaluation"]
+    starts = evaluation_starts(world, ev["episodes"], ev["seed"])[:n_starts]
+    trajectory: list = []
+    episodes = rollout(chosen, world, starts, ev["seed"], trajectory=trajectory)
+    png = Path(out) if out else Path(workdir) / "plots" / f"{world.env}-{band}-{policy}-paths.png"
+    plot_paths_png(city, world, trajectory, episodes, png, title=f"{policy} paths")
+    console().print(f"{int(episodes.success.sum())}/{len(starts)} successful; wrote {png}")

@@ -1,0 +1,1 @@
+"""Evaluation protocol (spec 11): fixed starts, batched rollouts, metrics, tables."""

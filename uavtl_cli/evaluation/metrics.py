@@ -1,0 +1,62 @@
+"""Evaluation rows (spec 11-12): success with a Wilson interval, normalisation by the oracle."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import binomtest
+
+from uavtl_cli.evaluation.rollout import Episodes
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (scipy's implementation)."""
+    ci = binomtest(int(successes), int(n)).proportion_ci(
+        confidence_level=confidence, method="wilson"
+    )
+    return float(ci.low), float(ci.high)
+
+
+def _nan_to_none(value: float) -> float | None:
+    return None if value is None or not np.isfinite(value) else float(value)
+
+
+def evaluation_row(
+    policy: str,
+    run: str | None,
+    env: str,
+    band: str,
+    d_th: int,
+    episodes: Episodes,
+    oracle_steps: np.ndarray,
+) -> dict:
+    """One ROW of eval.json. ``oracle_steps`` is the oracle's fewest steps per start (-1: none)."""
+    n = len(episodes.success)
+    k = int(episodes.success.sum())
+    oracle_ok = oracle_steps >= 0
+    oracle_rate = float(oracle_ok.mean())
+    rate = k / n
+    both = episodes.success & oracle_ok
+    mean_steps = float(episodes.steps[episodes.success].mean()) if k else float("nan")
+    ratio = (
+        float(episodes.steps[both].mean() / oracle_steps[both].mean())
+        if both.any() and oracle_steps[both].mean() > 0
+        else float("nan")
+    )
+    return {
+        "policy": policy,
+        "run": run,
+        "env": env,
+        "band": band,
+        "d_th": int(d_th),
+        "episodes": n,
+        "success_rate": rate,
+        "success_ci95": list(wilson_interval(k, n)),
+        "oracle_success_rate": oracle_rate,
+        "normalized_success": _nan_to_none(rate / oracle_rate if oracle_rate > 0 else float("nan")),
+        "mean_steps": _nan_to_none(mean_steps),
+        "steps_ratio_to_oracle": _nan_to_none(ratio),
+        "mean_failures": float(episodes.failures.mean()),
+        "violation_rate": float(episodes.violation.mean()),
+        "timeout_rate": float(episodes.timeout.mean()),
+        "mean_return": float(episodes.returns.mean()),
+    }

@@ -1,0 +1,108 @@
+"""The Gymnasium view of the simulator (spec 6): one UAV of a batch of size one.
+
+``gymnasium.make("uavtl/UAVPath-v0", env="highrise", band="sub6", seed=0, workdir=...)`` builds
+(or reuses) the city and returns this environment. ``info`` carries ``cost`` (c),
+``constraint_cost`` (d = F(q')), ``failures_so_far`` and, at the end, ``is_success``; the reward
+-(c + lambda_d d) is for unconstrained agents.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from uavtl_cli.sim.core import UAVBatch, _step_kernel
+from uavtl_cli.sim.world import World, sample_starts, world_from_city
+
+ENV_ID = "uavtl/UAVPath-v0"
+
+
+def load_world(
+    env: str = "highrise",
+    band: str = "sub6",
+    seed: int | None = None,
+    workdir: str | Path | None = None,
+    scenario: str | Path | None = None,
+    d_th: int | None = None,
+    samples: int | None = None,
+) -> World:
+    """Build or reuse the city map in ``workdir`` and return one band's world."""
+    from uavtl_cli.cli.common import DEFAULT_WORKDIR
+    from uavtl_cli.config.scenario import load_scenario, with_overrides
+    from uavtl_cli.maps.cache import default_map_path, ensure_city_map
+
+    cfg = load_scenario(None if scenario else env, scenario)
+    overrides = {k: v for k, v in (("seed", seed), ("map.samples", samples)) if v is not None}
+    if overrides:
+        cfg = with_overrides(cfg, overrides)
+    path = default_map_path(Path(workdir or DEFAULT_WORKDIR), cfg)
+    city, _ = ensure_city_map(cfg, path, ["sub6", "mmwave"])
+    return world_from_city(city, band, d_th)
+
+
+class UAVPathEnv(gym.Env):
+    """Fly from a random start to the goal; the map is hidden, the position is observed."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        env: str = "highrise",
+        band: str = "sub6",
+        seed: int | None = None,
+        workdir: str | Path | None = None,
+        world: World | None = None,
+        scenario: str | Path | None = None,
+        d_th: int | None = None,
+    ):
+        self.world = (
+            world if world is not None else load_world(env, band, seed, workdir, scenario, d_th)
+        )
+        self._batch = UAVBatch(self.world, 1)
+        self._actions = np.zeros(1, dtype=np.int64)
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = spaces.Discrete(self.world.n_actions)
+        b, w = self._batch, self.world
+        # Pre-bound kernel arguments: a step is one compiled call and a few scalar reads.
+        self._args = (
+            b.start[:, 0],
+            b.start[:, 1],
+            b.offset,
+            b.steps,
+            b.failures,
+            b.done,
+            b.reached_goal,
+            self._actions,
+            *b._const,
+            *vars(b._out).values(),
+        )
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if options and "start" in options:
+            start = np.asarray(options["start"], dtype=float).reshape(1, 2)
+        else:
+            start = sample_starts(self.world, 1, self.np_random)
+        obs = self._batch.reset(start)[0]
+        return obs, {"failures_so_far": 0, "start_m": start[0].tolist()}
+
+    def step(self, action):
+        if self._batch.done[0]:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        self._actions[0] = action
+        _step_kernel(*self._args)
+        out, b = self._batch._out, self._batch
+        obs = out.observation[0].copy()
+        terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
+        failures = int(b.failures[0])
+        info = {
+            "cost": out.cost.item(),
+            "constraint_cost": out.constraint_cost.item(),
+            "failures_so_far": failures,
+        }
+        if terminated or truncated:
+            info["is_success"] = bool(b.reached_goal[0]) and failures <= self.world.failure_budget
+        return obs, out.reward.item(), terminated, truncated, info

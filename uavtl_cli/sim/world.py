@@ -1,0 +1,95 @@
+"""What the simulator knows about one (city, band): the failure map, no-fly cells and mission.
+
+The maps are read here and only here (and by the oracle); agents see positions and costs only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uavtl_cli.errors import BadInputError
+
+# Moves of the 4- and 8-direction action sets, in units of one step: +x, -x, +y, -y, diagonals.
+MOVES_4 = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.int64)
+MOVES_8 = np.vstack([MOVES_4, np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], dtype=np.int64)])
+
+
+@dataclass(frozen=True)
+class World:
+    """Static data of one environment; arrays are (ny, nx), indexed [iy, ix]."""
+
+    env: str
+    band: str
+    failure: np.ndarray  # uint8
+    no_fly: np.ndarray  # uint8
+    area_m: float
+    cell_size_m: float
+    goal_m: tuple[float, float]
+    goal_half_width_m: float
+    step_m: float
+    max_steps: int
+    failure_budget: int
+    move_penalty: float
+    failure_penalty: float
+    moves: np.ndarray  # (A, 2) int64, in steps
+    terminate_on_violation: bool
+    config_sha256: str = ""
+
+    @property
+    def n_actions(self) -> int:
+        return len(self.moves)
+
+    def cell_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ny, nx = self.failure.shape
+        ix = np.clip(np.floor(x / self.cell_size_m).astype(np.int64), 0, nx - 1)
+        iy = np.clip(np.floor(y / self.cell_size_m).astype(np.int64), 0, ny - 1)
+        return ix, iy
+
+    def in_goal(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        gx, gy = self.goal_m
+        w = self.goal_half_width_m
+        return (np.abs(x - gx) <= w) & (np.abs(y - gy) <= w)
+
+
+def world_from_city(city, band: str, failure_budget: int | None = None) -> World:
+    """The world of one band of a built city, with the scenario's mission (d_th overridable)."""
+    if band not in city.bands:
+        raise BadInputError(f"band '{band}' is not in this city map (has {', '.join(city.bands)})")
+    mission = city.cfg["mission"]
+    budget = mission["failure_budget"] if failure_budget is None else failure_budget
+    if budget < 0:
+        raise BadInputError(f"--d-th must be >= 0, got {budget}")
+    return World(
+        env=city.cfg["name"],
+        band=band,
+        failure=np.ascontiguousarray(city.bands[band].failure, dtype=np.uint8),
+        no_fly=np.ascontiguousarray(city.no_fly, dtype=np.uint8),
+        area_m=float(city.cfg["area_m"]),
+        cell_size_m=float(city.cfg["cell_size_m"]),
+        goal_m=(float(mission["goal_m"][0]), float(mission["goal_m"][1])),
+        goal_half_width_m=float(mission["goal_half_width_m"]),
+        step_m=float(mission["step_m"]),
+        max_steps=int(mission["max_steps"]),
+        failure_budget=int(budget),
+        move_penalty=float(mission["move_penalty"]),
+        failure_penalty=float(mission["failure_penalty"]),
+        moves=MOVES_8 if mission["directions"] == 8 else MOVES_4,
+        terminate_on_violation=bool(mission["terminate_on_violation"]),
+        config_sha256=city.config_sha256,
+    )
+
+
+def sample_starts(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 2) uniform starts in the area, rejecting failure cells, no-fly cells and the goal."""
+    out = np.empty((0, 2))
+    free = ~(world.failure.astype(bool) | world.no_fly.astype(bool))
+    if not free.any():
+        raise BadInputError(f"{world.env}/{world.band}: no cell is free of radio failure")
+    while len(out) < n:
+        cand = rng.uniform(0.0, world.area_m, size=(2 * (n - len(out)) + 8, 2))
+        ix, iy = world.cell_of(cand[:, 0], cand[:, 1])
+        ok = free[iy, ix] & ~world.in_goal(cand[:, 0], cand[:, 1])
+        out = np.vstack([out, cand[ok]])
+    return out[:n]
