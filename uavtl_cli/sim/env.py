@@ -65,7 +65,7 @@ class UAVPathEnv(gym.Env):
         self._actions = np.zeros(1, dtype=np.int64)
         self.observation_space = spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32)
         self.action_space = spaces.Discrete(self.world.n_actions)
-        b, w = self._batch, self.world
+        b = self._batch
         # Pre-bound kernel arguments: a step is one compiled call and a few scalar reads.
         self._args = (
             b.start[:, 0],

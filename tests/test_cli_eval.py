@@ -1,0 +1,122 @@
+"""``uavtl eval``, ``check-city`` and ``plot-paths`` end to end on a small city."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCENARIO = """
+name: tiny
+area_m: 300
+city: {alpha: 0.5, beta: 300, gamma_m: 50}
+sites: {positions_m: [[150, 150], [40, 260]]}
+map: {samples: 300}
+mission: {goal_m: [220, 240], max_steps: 60}
+evaluation: {episodes: 60}
+"""
+
+
+def uavtl(*args, workdir: Path):
+    env = {**os.environ, "UAVTL_WORKDIR": str(workdir), "UAVTL_NO_PROGRESS": "1"}
+    return subprocess.run(
+        [sys.executable, "-m", "uavtl_cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    root = tmp_path_factory.mktemp("evalcli")
+    (root / "tiny.yaml").write_text(SCENARIO)
+    res = uavtl("build-city", "--scenario", str(root / "tiny.yaml"), workdir=root)
+    assert res.returncode == 0, res.stderr
+    assert "scenario validity" in res.stdout and "oracle" in res.stdout
+    return root
+
+
+def test_eval_writes_four_files_and_table(work):
+    out = work / "ev"
+    res = uavtl(
+        "eval",
+        "--scenario",
+        str(work / "tiny.yaml"),
+        "--band",
+        "mmwave",
+        "--policy",
+        "oracle",
+        "--policy",
+        "greedy",
+        "--policy",
+        "random",
+        "--out",
+        str(out),
+        workdir=work,
+    )
+    assert res.returncode == 0, res.stderr
+    assert "oracle" in res.stdout and "greedy" in res.stdout and "random" in res.stdout
+    rows = json.loads((out / "eval.json").read_text())["rows"]
+    assert [r["policy"] for r in rows] == ["oracle", "greedy", "random"]
+    assert all(r["episodes"] == 60 and r["band"] == "mmwave" and r["env"] == "tiny" for r in rows)
+    assert {p.name for p in out.iterdir()} == {"eval.json", "eval.csv", "eval.md", "eval.tex"}
+
+
+def test_plot_paths_and_check_city(work):
+    png = work / "p.png"
+    res = uavtl(
+        "plot-paths",
+        "--scenario",
+        str(work / "tiny.yaml"),
+        "--band",
+        "sub6",
+        "--policy",
+        "greedy",
+        "--starts",
+        "5",
+        "--out",
+        str(png),
+        workdir=work,
+    )
+    assert res.returncode == 0, res.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    res = uavtl("check-city", "--scenario", str(work / "tiny.yaml"), workdir=work)
+    assert res.returncode in (0, 1) and "scenario validity" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--env", "atlantis"], "unknown env 'atlantis'"),
+        (["--band", "lte"], "'lte' is not one of"),
+        (["--policy", "clever"], "unknown policy 'clever'"),
+        (["--episodes", "0"], "--episodes"),
+        (["--d-th", "-1"], "--d-th"),
+    ],
+)
+def test_eval_bad_input(work, args, fragment):
+    res = (
+        uavtl("eval", "--scenario", str(work / "tiny.yaml"), *args, workdir=work)
+        if (args[0] != "--env")
+        else uavtl("eval", *args, workdir=work)
+    )
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and fragment in lines[0]
+    assert "Traceback" not in res.stderr
+
+
+def test_eval_map_built_for_other_settings(work):
+    other = work / "other.yaml"
+    other.write_text(SCENARIO.replace("samples: 300", "samples: 301"))
+    map_file = next((work / "cities").glob("tiny-seed0.h5"))
+    res = uavtl("eval", "--scenario", str(other), "--map", str(map_file), workdir=work)
+    assert res.returncode == 2
+    assert res.stderr.startswith("error:") and "built for other settings" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1

@@ -1,0 +1,94 @@
+"""Evaluation protocol: shared starts, the JSON schema, Wilson intervals, table files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.worlds import make_world
+from uavtl_cli.evaluation.evaluate import evaluate
+from uavtl_cli.evaluation.metrics import wilson_interval
+from uavtl_cli.evaluation.rollout import evaluation_starts
+from uavtl_cli.evaluation.tables import write_tables
+from uavtl_cli.policies import make_yardstick
+from uavtl_cli.policies.yardsticks import greedy_actions
+
+ROW_KEYS = {
+    "policy",
+    "run",
+    "env",
+    "band",
+    "episodes",
+    "success_rate",
+    "success_ci95",
+    "oracle_success_rate",
+    "normalized_success",
+    "mean_steps",
+    "steps_ratio_to_oracle",
+    "mean_failures",
+    "violation_rate",
+    "timeout_rate",
+}
+
+
+def _wilson(k, n, z=1.959963984540054):
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+@pytest.mark.parametrize(("k", "n"), [(50, 100), (0, 10), (10, 10), (437, 500), (1, 3)])
+def test_wilson_interval(k, n):
+    lo, hi = wilson_interval(k, n)
+    want = _wilson(k, n)
+    assert lo == pytest.approx(max(want[0], 0.0), abs=1e-9)
+    assert hi == pytest.approx(min(want[1], 1.0), abs=1e-9)
+    assert wilson_interval(50, 100) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+
+
+def _world():
+    failure = np.zeros((20, 20), np.uint8)
+    failure[5:15, 8:12] = 1  # a wall of failures between the left half and the goal
+    return make_world(failure=failure, n=20, goal=(150.0, 100.0), half=15.0, max_steps=40, budget=2)
+
+
+def test_starts_shared_and_fixed():
+    world = _world()
+    a = evaluation_starts(world, 100, 7)
+    np.testing.assert_array_equal(a, evaluation_starts(world, 100, 7))
+    assert not np.array_equal(a, evaluation_starts(world, 100, 8))
+
+
+def test_evaluate_rows_schema_and_ordering(tmp_path):
+    world = _world()
+    policies = [make_yardstick(p) for p in ("oracle", "greedy", "random")]
+    rows = evaluate(world, policies, 300, 3)
+    assert [r["policy"] for r in rows] == ["oracle", "greedy", "random"]
+    for r in rows:
+        assert ROW_KEYS <= set(r) and r["episodes"] == 300 and r["run"] is None
+        lo, hi = r["success_ci95"]
+        assert lo <= r["success_rate"] <= hi
+        assert r["oracle_success_rate"] == rows[0]["oracle_success_rate"]
+    oracle, greedy, rand = rows
+    assert oracle["normalized_success"] == 1.0 and oracle["steps_ratio_to_oracle"] == 1.0
+    assert oracle["violation_rate"] == 0.0
+    assert oracle["success_rate"] > greedy["success_rate"] > rand["success_rate"]
+    assert greedy["violation_rate"] > 0  # the wall costs the greedy path its budget
+    assert rows == evaluate(world, policies, 300, 3)  # deterministic, random policy included
+    paths = write_tables(rows, tmp_path)
+    assert sorted(p.name for p in paths) == ["eval.csv", "eval.json", "eval.md", "eval.tex"]
+    assert json.loads((tmp_path / "eval.json").read_text())["rows"] == rows
+    tex = (tmp_path / "eval.tex").read_text()
+    assert "\\toprule" in tex and "\\bottomrule" in tex and tex.count("\\\\") >= 4
+    md = (tmp_path / "eval.md").read_text().splitlines()
+    assert len(md) == 2 + len(rows) and md[2].startswith("| oracle |")
+    assert (tmp_path / "eval.csv").read_text().splitlines()[0].startswith("policy,run,env,band")
+
+
+def test_greedy_axis_rule():
+    world = _world()
+    pos = np.array([[0.0, 100.0], [150.0, 0.0], [150.0, 190.0], [200.0, 100.0], [100.0, 50.0]])
+    assert greedy_actions(pos, world).tolist() == [0, 2, 3, 1, 0]  # ties go along x
