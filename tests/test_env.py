@@ -8,9 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import uavtl_cli  # noqa: F401  (registers uavtl/UAVPath-v0)
+from tests.worlds import make_world
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.env import ENV_ID, UAVPathEnv
-from tests.worlds import make_world
 from uavtl_cli.sim.world import sample_starts
 
 

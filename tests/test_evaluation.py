@@ -68,7 +68,7 @@ def test_evaluate_rows_schema_and_ordering(tmp_path):
     rows = evaluate(world, policies, 300, 3)
     assert [r["policy"] for r in rows] == ["oracle", "greedy", "random"]
     for r in rows:
-        assert ROW_KEYS <= set(r) and r["episodes"] == 300 and r["run"] is None
+        assert set(r) >= ROW_KEYS and r["episodes"] == 300 and r["run"] is None
         lo, hi = r["success_ci95"]
         assert lo <= r["success_rate"] <= hi
         assert r["oracle_success_rate"] == rows[0]["oracle_success_rate"]
