@@ -1,0 +1,1 @@
+"""Learning agents: the Lyapunov robust DDQN and the Dueling DDQN benchmark (spec 9)."""

@@ -1,0 +1,191 @@
+"""Prioritised n-step replay (Schaul et al. 2016; n-step returns as in the paper, eq. 22-23).
+
+Transitions enter through an n-step window per episode: when the window holds N1 steps its oldest
+step leaves as an n-step transition (s, a, sum_i alpha^i c_i, sum_i alpha^i d_i, s', done,
+alpha^k) with k the steps actually summed; at an episode end the window is flushed, so the last
+N1 - 1 steps (the ones next to the goal) are never lost. A terminal transition does not
+bootstrap; a truncated one does (truncation is a time limit, not an MDP end).
+
+Priorities: each stored transition keeps its latest |TD error|; its sampling priority is
+eta * max + (1 - eta) * mean of those errors over its n-step window (the stored transitions
+t .. t + N1 - 1 of the same episode), as in the paper's eq. 24 (after R2D2), raised to the
+power ``alpha_p``; importance weights (p_min / p)^beta correct the sampling bias.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class SumTree:
+    """Binary tree of priorities: O(log n) update and proportional sampling."""
+
+    def __init__(self, capacity: int):
+        self.capacity = capacity
+        self.size_pow2 = 1 << max(0, (capacity - 1).bit_length())
+        self.tree = np.zeros(2 * self.size_pow2)
+
+    def update(self, idx: np.ndarray, value: np.ndarray) -> None:
+        node = np.asarray(idx, dtype=np.int64) + self.size_pow2
+        self.tree[node] = value
+        while node[0] > 1:  # all leaves share one depth, so each level is one vector step
+            node = np.unique(node // 2)
+            self.tree[node] = self.tree[2 * node] + self.tree[2 * node + 1]
+
+    @property
+    def total(self) -> float:
+        return float(self.tree[1])
+
+    def leaf(self, idx: np.ndarray) -> np.ndarray:
+        return self.tree[np.asarray(idx) + self.size_pow2]
+
+    def find(self, mass: np.ndarray) -> np.ndarray:
+        """Leaf index whose cumulative-priority interval contains each ``mass``."""
+        mass = np.array(mass, dtype=float)
+        node = np.ones(mass.shape, dtype=np.int64)
+        while node[0] < self.size_pow2:
+            left = 2 * node
+            go_right = mass >= self.tree[left]
+            mass = np.where(go_right, mass - self.tree[left], mass)
+            node = np.where(go_right, left + 1, left)
+        return node - self.size_pow2
+
+
+@dataclass
+class Batch:
+    idx: np.ndarray
+    obs: np.ndarray
+    action: np.ndarray
+    cost: np.ndarray  # n-step discounted cost sum
+    constraint: np.ndarray  # n-step discounted constraint sum
+    reward: np.ndarray  # n-step discounted reward sum
+    next_obs: np.ndarray
+    done: np.ndarray  # 1.0 if the n-step window ended in a terminal state
+    discount: np.ndarray  # alpha^k, the bootstrap discount
+    eps: np.ndarray  # the episode's eps' (robust agent)
+    weight: np.ndarray  # importance-sampling weight
+
+
+class NStepPrioritizedReplay:
+    """Ring buffer of n-step transitions with window-based priorities."""
+
+    FIELDS = ("obs", "action", "cost", "constraint", "reward", "next_obs", "done", "discount",
+              "eps", "episode", "td")
+
+    def __init__(self, capacity: int, obs_dim: int, n_step: int, discount: float, eta: float = 0.9,
+                 alpha_p: float = 0.6, eps_priority: float = 1e-3):
+        self.capacity, self.n_step, self.gamma = capacity, n_step, discount
+        self.eta, self.alpha_p, self.eps_priority = eta, alpha_p, eps_priority
+        self.obs = np.zeros((capacity, obs_dim), np.float32)
+        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
+        self.action = np.zeros(capacity, np.int64)
+        self.cost = np.zeros(capacity)
+        self.constraint = np.zeros(capacity)
+        self.reward = np.zeros(capacity)
+        self.done = np.zeros(capacity)
+        self.discount = np.zeros(capacity)
+        self.eps = np.zeros(capacity)
+        self.episode = np.full(capacity, -1, np.int64)
+        self.td = np.zeros(capacity)
+        self.tree = SumTree(capacity)
+        self.pos = 0
+        self.size = 0
+        self.max_td = 1.0
+        self.window: list[tuple] = []
+
+    # -- n-step assembly -------------------------------------------------------------------
+    def add_step(self, obs, action, cost, constraint, reward, next_obs, terminated, truncated,
+                 eps: float, episode: int) -> None:
+        """One environment step of the current episode; emits n-step transitions."""
+        self.window.append((np.asarray(obs, np.float32), int(action), float(cost),
+                            float(constraint), float(reward), np.asarray(next_obs, np.float32),
+                            bool(terminated)))
+        if terminated or truncated:
+            while self.window:
+                self._emit(eps, episode)
+        elif len(self.window) == self.n_step:
+            self._emit(eps, episode)
+
+    def _emit(self, eps: float, episode: int) -> None:
+        c = d = r = 0.0
+        g = 1.0
+        for _, _, ci, di, ri, _, _ in self.window:
+            c += g * ci
+            d += g * di
+            r += g * ri
+            g *= self.gamma
+        obs, action = self.window[0][0], self.window[0][1]
+        next_obs, terminal = self.window[-1][5], self.window[-1][6]
+        self._store(obs, action, c, d, r, next_obs, float(terminal), g, eps, episode)
+        self.window.pop(0)
+
+    def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode) -> None:
+        i = self.pos
+        self.obs[i], self.action[i], self.cost[i], self.constraint[i] = obs, action, c, d
+        self.reward[i], self.next_obs[i], self.done[i], self.discount[i] = r, next_obs, done, discount
+        self.eps[i], self.episode[i], self.td[i] = eps, episode, self.max_td
+        self.tree.update(np.array([i]), np.array([self._priority(self.max_td)]))
+        self.pos = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    # -- sampling and priorities -----------------------------------------------------------
+    def _priority(self, td: np.ndarray | float) -> np.ndarray:
+        return (np.asarray(td) + self.eps_priority) ** self.alpha_p
+
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float) -> Batch:
+        total = self.tree.total
+        edges = np.linspace(0.0, total, batch_size + 1)
+        mass = rng.uniform(edges[:-1], edges[1:])  # stratified, as in Schaul et al.
+        idx = np.minimum(self.tree.find(np.minimum(mass, total * (1 - 1e-12))), self.size - 1)
+        p = self.tree.leaf(idx) / total
+        valid = self.tree.leaf(np.arange(self.size))
+        p_min = valid[valid > 0].min() / total
+        weight = (p_min / np.maximum(p, 1e-300)) ** beta
+        return Batch(idx, self.obs[idx], self.action[idx], self.cost[idx], self.constraint[idx],
+                     self.reward[idx], self.next_obs[idx], self.done[idx], self.discount[idx],
+                     self.eps[idx], weight)
+
+    def update_td(self, idx: np.ndarray, td: np.ndarray) -> None:
+        """Store new |TD errors| and refresh the window priorities they enter."""
+        td = np.abs(np.asarray(td, dtype=float))
+        self.td[idx] = td
+        self.max_td = max(self.max_td, float(td.max(initial=0.0)))
+        # every transition whose window [j, j + N1) contains a changed one
+        offsets = np.arange(self.n_step)
+        touched = np.unique(((idx[:, None] - offsets[None, :]) % self.capacity).ravel())
+        touched = touched[touched < self.size]
+        self.tree.update(touched, self._priority(self.window_td(touched)))
+
+    def window_td(self, idx: np.ndarray) -> np.ndarray:
+        """eta * max + (1 - eta) * mean of |TD| over each transition's n-step window."""
+        win = (idx[:, None] + np.arange(self.n_step)[None, :]) % self.capacity
+        same = (self.episode[win] == self.episode[idx][:, None]) & (win < self.size)
+        same &= ~self._wrapped(idx[:, None], win)
+        td = np.where(same, self.td[win], 0.0)
+        count = same.sum(1)
+        return self.eta * td.max(1) + (1 - self.eta) * td.sum(1) / np.maximum(count, 1)
+
+    def _wrapped(self, start: np.ndarray, win: np.ndarray) -> np.ndarray:
+        """True for window slots past the write position (older data of another episode)."""
+        if self.size < self.capacity:
+            return np.zeros(win.shape, dtype=bool)
+        dist_start = (start - self.pos) % self.capacity
+        dist_win = (win - self.pos) % self.capacity
+        return dist_win < dist_start
+
+    # -- checkpointing ---------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        state = {f: getattr(self, f)[: self.size].copy() for f in self.FIELDS}
+        state.update(pos=self.pos, size=self.size, max_td=self.max_td,
+                     tree=self.tree.tree.copy(), window=[list(w) for w in self.window])
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        size = int(state["size"])
+        for f in self.FIELDS:
+            getattr(self, f)[:size] = state[f]
+        self.pos, self.size, self.max_td = int(state["pos"]), size, float(state["max_td"])
+        self.tree.tree[:] = state["tree"]
+        self.window = [tuple(w) for w in state["window"]]
