@@ -16,6 +16,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -34,8 +35,6 @@ from uavtl_cli.maps.cache import (
     remove_stale_temporaries,
     write_city_map,
 )
-
-h5py = pytest.importorskip("h5py")
 
 
 def _mission_fit(area: float) -> dict:
@@ -81,7 +80,7 @@ SPEC_BAND_ATTRS = (
 ARRAYS = ("outage_probability", "failure", "mean_sinr_db", "los", "samples_used")
 
 
-def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True) -> str:
+def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True, sites=None) -> str:
     """A scenario file for the CLI subprocesses (keys as in scenarios/urban.yaml)."""
     data = {
         "name": name,
@@ -91,7 +90,7 @@ def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True) -
         "altitude_m": 100,
         "cell_size_m": 10,
         "city": {"alpha": 0.3, "beta": 500, "gamma_m": 15, "height_cap_m": 90},
-        "sites": {"height_m": 25, "positions_m": [[area / 2, area / 2]]},
+        "sites": {"height_m": 25, "positions_m": sites or [[area / 2, area / 2]]},
         "map": {"samples": samples, "adaptive": adaptive},
     }
     for dotted, value in _mission_fit(area).items():
@@ -101,7 +100,19 @@ def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True) -
 
 
 SMALL_YAML = scenario_yaml("small", 200, 200)  # the same map config as SMALL
-SLOW_YAML = scenario_yaml("slow", 400, 20000, adaptive=False)  # several seconds to build
+# The shipped urban layout (7 sites), J = 2000 without adaptive stopping: about 15 s on 2 cores
+# (a few on a big machine) in ~20 kernel calls of under a second each, so a SIGINT is answered
+# quickly. Always killed long before it finishes.
+URBAN_SITES = [
+    [500, 500],
+    [846.4, 700],
+    [500, 900],
+    [153.6, 700],
+    [153.6, 300],
+    [500, 100],
+    [846.4, 300],
+]
+SLOW_YAML = scenario_yaml("slow", 1000, 2000, adaptive=False, sites=URBAN_SITES)
 
 
 # ----------------------------------------------------------------------------- fixtures / helpers
@@ -328,11 +339,20 @@ def test_stale_config_is_rebuilt(map_file, small_cfg, key, value):
     [
         ("description", "a different description"),
         ("name", "renamed"),
+        # sections added for the simulator, outside the map sections (when the schema has them)
+        *[
+            (f"{sec}.{key}", val)
+            for sec, key, val in (("mission", "max_steps", 57), ("evaluation", "episodes", 33))
+            if key in SCHEMA.get(sec, {})
+        ],
     ],
 )
 def test_hash_ignores_non_map_keys(small_cfg, map_file, key, value):
     cfg2 = with_overrides(small_cfg, {key: value})
-    assert cfg2[key] == value
+    node = cfg2
+    for part in key.split("."):
+        node = node[part]
+    assert node == value
     assert config_hash(cfg2) == config_hash(small_cfg)
     assert ensure_city_map(cfg2, map_file, list(BANDS))[1] == "reused"
 
@@ -364,7 +384,7 @@ def test_hash_is_canonical(small_cfg):
     """Ints and floats from YAML resolve the same; key order does not matter."""
     from_yaml_like = with_overrides(
         load_scenario("urban"),
-        {"area_m": 200, "map.samples": 200, "sites.positions_m": [[100, 100]]},
+        {**SMALL, "area_m": 200, "sites.positions_m": [[100, 100]]},
     )
     assert config_hash(from_yaml_like) == config_hash(small_cfg)
     reordered = dict(reversed(list(small_cfg.items())))
@@ -468,14 +488,13 @@ DAMAGE = {
 @pytest.mark.parametrize("kind", list(DAMAGE))
 def test_damaged_file_detected_and_rebuilt(kind, map_file, small_cfg, small_city):
     DAMAGE[kind](map_file, small_cfg)
-    cfg = None if kind == "other-settings" else small_cfg  # that one is valid on its own
     with pytest.raises(CacheError) as info:
         read_city_map(map_file, small_cfg)
     err = info.value
     assert isinstance(err, BadInputError) and isinstance(err, UavtlError)
     assert err.exit_code == 2
     assert str(map_file) in str(err) and "\n" not in str(err)
-    if cfg is not None:
+    if kind != "other-settings":  # that file is valid on its own, just not for small_cfg
         with pytest.raises(CacheError):
             read_city_map(map_file)
 
@@ -486,11 +505,6 @@ def test_damaged_file_detected_and_rebuilt(kind, map_file, small_cfg, small_city
     assert _temporaries(map_file.parent) == []
 
 
-@pytest.mark.xfail(
-    reason="read_city_map does not catch yaml.YAMLError from a corrupt "
-    "scenario_yaml attribute (cache.py _read_open/read_city_map)",
-    strict=True,
-)
 def test_corrupt_scenario_yaml_is_a_cache_error(map_file, small_cfg):
     _set_attr("scenario_yaml", "name: [unclosed")(map_file, small_cfg)
     with pytest.raises(CacheError):
@@ -613,7 +627,8 @@ def test_ensure_removes_stale_temporaries(map_file, small_cfg):
 
 # Runs `uavtl build-city ...` in a subprocess with an optional hook: "slow-write" slows every HDF5
 # dataset write so that a signal can land while the temporary file is half written (a small city
-# writes in milliseconds); "mark-kernel" touches a marker file when the Monte Carlo kernel starts.
+# writes in milliseconds); "mark-kernel" touches a marker file when a Monte Carlo kernel call
+# starts.
 HOOKED_CLI = textwrap.dedent("""\
     import os, pathlib, sys, time
     hook = os.environ.get("UAVTL_TEST_HOOK", "")
@@ -625,11 +640,13 @@ HOOKED_CLI = textwrap.dedent("""\
             time.sleep(0.15)
             return _create(self, *args, **kwargs)
         h5py.Group.create_dataset = _slow
-    elif hook == "mark-kernel":
+    elif hook == "mark-kernel":  # from the 2nd call on: the kernel is compiled by then
         import uavtl_cli.maps.kernel as kernel
-        _kernel = kernel.outage_kernel
+        _kernel, _calls = kernel.outage_kernel, []
         def _marked(*args, **kwargs):
-            marker.touch()
+            if _calls:
+                marker.touch()
+            _calls.append(1)
             return _kernel(*args, **kwargs)
         kernel.outage_kernel = _marked
     from uavtl_cli.cli.main import main
@@ -719,7 +736,9 @@ def test_sigint_during_write_is_one_line_error(tmp_path, existing, small_cfg):
 
     stderr = _signal_and_wait(proc, signal.SIGINT, half_written, 60)
     assert proc.returncode == 130
-    assert stderr.splitlines() == ["error: interrupted"], stderr
+    # click prints an empty line to stderr before its Abort (see test_cli.py); ignore it here
+    assert [ln for ln in stderr.splitlines() if ln.strip()] == ["error: interrupted"], stderr
+    assert "Traceback" not in stderr
     assert _temporaries(out.parent) == []
     _check_old_file(out, old, small_cfg)
 
@@ -736,12 +755,6 @@ def test_sigint_during_build_keeps_old_file(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
-@pytest.mark.xfail(
-    reason="SIGINT while the Numba outage kernel runs crashes the process (segfault, or exit 1 "
-    "'internal error: SystemError: CPUDispatcher(...) returned a result with an exception "
-    "set') instead of exit 130 'error: interrupted' (maps/builder.py compute_outage)",
-    strict=True,
-)
 def test_sigint_during_kernel_is_one_line_error(tmp_path, existing, small_cfg):
     out, old = existing
     marker = tmp_path / "marker"
@@ -753,7 +766,8 @@ def test_sigint_during_kernel_is_one_line_error(tmp_path, existing, small_cfg):
     stderr = _signal_and_wait(proc, signal.SIGINT, in_kernel, 60)
     _check_old_file(out, old, small_cfg)
     assert _temporaries(out.parent) == []
-    assert (proc.returncode, stderr.splitlines()) == (130, ["error: interrupted"]), stderr
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]  # the blank line: see test_cli.py
+    assert (proc.returncode, lines) == (130, ["error: interrupted"]), stderr
 
 
 def test_killed_build_then_normal_build_succeeds(tmp_path, existing, small_cfg):

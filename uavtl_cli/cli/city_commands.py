@@ -87,12 +87,16 @@ def parse_bands(text: str) -> list[str]:
 
 
 def _check_writable(path: Path) -> None:
+    """Fail before any work when the output folder cannot be created or written."""
+    import tempfile
+
     folder = path.parent
-    probe = folder
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise BadInputError(f"output folder {folder} is not writable")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".uavtl-probe-"):
+            pass
+    except OSError as exc:
+        raise BadInputError(f"output folder {folder} is not writable ({exc.strerror})") from None
 
 
 def _summary_table(city, status: str, elapsed: float):

@@ -34,7 +34,7 @@ def console():
     return _console
 
 
-def progress_bar(quiet: bool):
+def progress_bar(quiet: bool, columns: tuple | None = None):
     """One rich Progress for a long loop; silent when quiet or when stdout is not a terminal."""
     from rich.progress import (
         BarColumn,
@@ -46,16 +46,14 @@ def progress_bar(quiet: bool):
     )
 
     disable = quiet or not console().is_terminal or bool(os.environ.get("UAVTL_NO_PROGRESS"))
-    return Progress(
+    columns = columns or (
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
-        console=console(),
-        disable=disable,
-        transient=False,
     )
+    return Progress(*columns, console=console(), disable=disable, transient=False)
 
 
 def band_progress(progress) -> Callable[[str, int, int], None]:

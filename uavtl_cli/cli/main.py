@@ -15,6 +15,12 @@ from uavtl_cli import __version__
 from uavtl_cli.errors import UavtlError
 
 
+class Interrupted(UavtlError):
+    """Ctrl-C: exit code 130, as shells expect."""
+
+    exit_code = 130
+
+
 def _fail(message: str, code: int) -> None:
     click.echo(f"error: {' '.join(str(message).split())}", err=True)
     sys.exit(code)
@@ -23,7 +29,16 @@ def _fail(message: str, code: int) -> None:
 class UavtlGroup(click.Group):
     """A click group that turns every exception into one line and an exit code."""
 
+    def invoke(self, ctx):
+        # Catch Ctrl-C before click does (click prints a blank line, then aborts).
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            raise Interrupted("interrupted") from None
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if (sys.argv[1:] if args is None else list(args)) == []:
+            args = ["--help"]  # a bare `uavtl` shows the help, not an error
         try:
             rv = super().main(
                 args=args,
@@ -51,7 +66,7 @@ def cli() -> None:
     """uavtl: connectivity-aware UAV path design with deep RL and transfer learning.
 
     \b
-    Pipeline:
+    Examples (the pipeline, in order):
       uavtl build-city --env highrise     # city, sites and outage maps (HDF5 cache)
       uavtl plot-city --env highrise      # PNG of buildings, sites and SINR/failure maps
       uavtl check-city --env highrise     # spec-8 checks: oracle and greedy success
@@ -63,8 +78,9 @@ def cli() -> None:
 def _register() -> None:
     from uavtl_cli.cli.city_commands import build_city, plot_city
     from uavtl_cli.cli.eval_commands import check_city, eval_command, plot_paths
+    from uavtl_cli.cli.train_commands import train
 
-    for command in (build_city, plot_city, check_city, eval_command, plot_paths):
+    for command in (build_city, plot_city, check_city, train, eval_command, plot_paths):
         cli.add_command(command)
 
 

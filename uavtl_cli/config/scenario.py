@@ -87,6 +87,10 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
         return [
             _check_leaf(Field("float", None, ""), v, _item(where, i)) for i, v in enumerate(value)
         ]
+    if kind == "ints":
+        if not isinstance(value, list) or not value:
+            raise BadInputError(f"{where}: expected a non-empty list of whole numbers")
+        return [_check_leaf(Field("int", None, "", 1), v, _item(where, i)) for i, v in enumerate(value)]
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of [x, y] pairs")
@@ -108,8 +112,8 @@ def _check_range(field: Field, value: float, where: str) -> None:
         raise BadInputError(f"{where}: {value:g} is out of range (must be <= {hi:g})")
 
 
-def _merge(
-    schema: Schema, base: dict[str, Any], data: dict[str, Any], source: str, prefix: str
+def merge_validated(
+    schema: Schema, base: dict[str, Any], data: dict[str, Any], source: str, prefix: str = ""
 ) -> None:
     """Validate ``data`` against ``schema`` and write it over ``base`` in place."""
     for key, value in data.items():
@@ -124,7 +128,7 @@ def _merge(
         else:
             if not isinstance(value, dict):
                 raise BadInputError(f"{where}: expected a mapping")
-            _merge(node, base[key], value, source, path + ".")
+            merge_validated(node, base[key], value, source, path + ".")
 
 
 def _check_consistency(cfg: dict[str, Any], source: str) -> None:
@@ -156,7 +160,7 @@ def _check_consistency(cfg: dict[str, Any], source: str) -> None:
 def resolve(data: dict[str, Any], source: str) -> dict[str, Any]:
     """Defaults overlaid with ``data``, validated. The result is plain JSON-able data."""
     cfg = defaults()
-    _merge(SCHEMA, cfg, data, source, "")
+    merge_validated(SCHEMA, cfg, data, source)
     _check_consistency(cfg, source)
     return cfg
 
@@ -192,7 +196,7 @@ def with_overrides(
             node = node.setdefault(part, {})
         node[leaf] = value
     out = copy.deepcopy(cfg)
-    _merge(SCHEMA, out, nested, source, "")
+    merge_validated(SCHEMA, out, nested, source)
     _check_consistency(out, source)
     return out
 

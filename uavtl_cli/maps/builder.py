@@ -14,6 +14,7 @@ from uavtl_cli.city.sites import place_sites
 from uavtl_cli.config.scenario import config_hash
 from uavtl_cli.radio.link_budget import mean_received_power_dbm, noise_dbm
 from uavtl_cli.seeding import stream_id
+from uavtl_cli.signals import deferred_sigint
 
 BANDS = ("sub6", "mmwave")
 ProgressFn = Callable[[str, int, int], None]
@@ -132,23 +133,24 @@ def compute_outage(
     used = np.empty(n_cells, dtype=np.int32)
     for start in range(0, n_cells, chunk):
         stop = min(start + chunk, n_cells)
-        a, b, c = outage_kernel(
-            np.ascontiguousarray(mean_power_mw[start:stop]),
-            np.ascontiguousarray(los[start:stop]),
-            kinds,
-            params,
-            float(noise_mw),
-            10.0 ** (mp["sinr_threshold_db"] / 10.0),
-            int(mp["samples"]),
-            np.uint64(key),
-            start,
-            ASSOCIATION_CODES[mp["association"]],
-            bool(mp["adaptive"]),
-            int(mp["adaptive_min_samples"]),
-            float(mp["outage_threshold"]),
-            float(mp["adaptive_margin"]),
-            float(mp["adaptive_z"]),
-        )
+        with deferred_sigint():
+            a, b, c = outage_kernel(
+                np.ascontiguousarray(mean_power_mw[start:stop]),
+                np.ascontiguousarray(los[start:stop]),
+                kinds,
+                params,
+                float(noise_mw),
+                10.0 ** (mp["sinr_threshold_db"] / 10.0),
+                int(mp["samples"]),
+                np.uint64(key),
+                start,
+                ASSOCIATION_CODES[mp["association"]],
+                bool(mp["adaptive"]),
+                int(mp["adaptive_min_samples"]),
+                float(mp["outage_threshold"]),
+                float(mp["adaptive_margin"]),
+                float(mp["adaptive_z"]),
+            )
         p_out[start:stop], sinr_db[start:stop], used[start:stop] = a, b, c
         if on_chunk is not None:
             on_chunk(stop, n_cells)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from uavtl_cli import __version__
 from uavtl_cli.config.scenario import config_hash, to_yaml
@@ -73,7 +74,11 @@ def write_city_map(city: CityMap, path: str | Path) -> Path:
     tmp = path.parent / f"{_tmp_prefix(path)}{os.getpid()}"
     opts = {"compression": "gzip", "compression_opts": 4, "shuffle": True, "fletcher32": True}
     try:
-        with h5py.File(tmp, "w") as f:
+        handle = h5py.File(tmp, "w")
+    except OSError as exc:
+        raise CacheError(f"cannot write {path} ({_short(exc)})") from None
+    try:
+        with handle as f:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["uavtl_version"] = __version__
@@ -131,7 +136,7 @@ def read_city_map(
             return _read_open(f, path, cfg, bands)
     except CacheError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as exc:
+    except (OSError, KeyError, ValueError, TypeError, yaml.YAMLError) as exc:
         raise CacheError(f"{path}: damaged or unreadable map file ({_short(exc)})") from None
 
 
@@ -140,8 +145,6 @@ def _short(exc: BaseException) -> str:
 
 
 def _read_open(f, path: Path, cfg: dict | None, bands: Sequence[str] | None) -> CityMap:
-    import yaml
-
     if f.attrs.get("format") != FORMAT:
         raise CacheError(f"{path}: not a uavtl city map (format {f.attrs.get('format')!r})")
     version = int(f.attrs.get("format_version", -1))

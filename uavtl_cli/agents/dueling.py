@@ -1,0 +1,76 @@
+"""Dueling double DQN benchmark (paper appendix B; Wang et al. 2016, van Hasselt et al. 2016).
+
+Unconstrained: reward r = -(c + lambda_d d). Q = V + A - mean_a A per sample; n-step double-Q
+targets y = r_{n:n+N1} + alpha^k Q^-(s', argmax_a Q(s', a)) with no bootstrap at the goal;
+prioritised replay with window priorities; epsilon-greedy exploration decaying linearly, and
+optionally Gaussian parameter-space noise: each episode acts with a copy of the network whose
+weights carry N(0, std^2) noise (the paper's N(0, 0.1) at mmWave).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from uavtl_cli.agents.base import Agent
+from uavtl_cli.agents.networks import DuelingQNetwork, linear_schedule, perturbed_copy
+
+
+class DuelingDDQN(Agent):
+    algo = "dueling"
+    network_names = ("q",)
+    optimizer_names = ("opt",)
+
+    def __init__(self, cfg: dict, world, device: str = "cpu"):
+        super().__init__(cfg, world, device)
+        dc = cfg["dueling"]
+        self.q = DuelingQNetwork(self.obs_dim, self.n_actions, dc["hidden"]).to(self.device)
+        self.q_target = copy.deepcopy(self.q)
+        self.opt = torch.optim.Adam(self.q.parameters(), lr=dc["lr"], foreach=True)
+        self.actor = self.q
+
+    def epsilon(self) -> float:
+        dc = self.cfg["dueling"]
+        return linear_schedule(dc["epsilon_start"], dc["epsilon_end"], dc["epsilon_fraction"],
+                               self.progress())
+
+    def begin_episode(self, obs: np.ndarray) -> None:
+        std = self.cfg["dueling"]["param_noise_std"]
+        self.actor = perturbed_copy(self.q, std, self.torch_gen) if std > 0 else self.q
+
+    def explore(self, obs: np.ndarray, step: int) -> int:
+        if self.rng.random() < self.epsilon():
+            return int(self.rng.integers(self.n_actions))
+        with torch.no_grad():
+            return int(self.actor(self.tensor(obs[None])).argmax(dim=1).item())
+
+    def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.q(obs)
+
+    def learn(self) -> dict:
+        b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
+        obs, nxt = self.tensor(b.obs), self.tensor(b.next_obs)
+        act = torch.as_tensor(b.action, device=self.device)
+        with torch.no_grad():
+            best = self.q(nxt).argmax(dim=1, keepdim=True)
+            bootstrap = self.q_target(nxt).gather(1, best)[:, 0]
+            y = self.tensor(b.reward) + self.tensor(b.discount * (1.0 - b.done)) * bootstrap
+        q = self.q(obs).gather(1, act[:, None])[:, 0]
+        if self.cfg["dueling"]["loss"] == "huber":
+            per_sample = F.smooth_l1_loss(q, y, reduction="none")
+        else:
+            per_sample = (q - y) ** 2
+        loss = (self.tensor(b.weight) * per_sample).mean()
+        self.opt.zero_grad()
+        loss.backward()
+        self.opt.step()
+        self.replay.update_td(b.idx, (y - q).abs().detach().cpu().numpy())
+        return {"q_loss": loss.item()}
+
+    def end_episode(self) -> None:
+        super().end_episode()
+        if self.episode % self.cfg["dueling"]["target_every"] == 0:
+            self.q_target.load_state_dict(self.q.state_dict())

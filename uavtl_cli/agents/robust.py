@@ -1,0 +1,149 @@
+"""Lyapunov-based robust DDQN (Chow et al. 2018 SDQN; paper section III-C, appendix A).
+
+Networks: Q_C (cost), Q_D (constraint cost), each 64-64-32 -> A; a policy pi_hat
+(512-256-128-128-64-64-32 -> A, softmax); a target copy of each. The baseline policy pi_B is the
+policy's target copy. Per training step:
+
+1. act by sampling from pi_hat(.|s);
+2. store (s, a, c, d, s') in the n-step window; the episode's eps' travels with it:
+       eps' = (d_th - pi_B(.|s0)^T Q_D(s0, .)) / Q_T(0),   Q_T(n) = sum_{t=0}^{N_max-n-1} alpha^t;
+3. from a prioritised minibatch, bootstrap under the safe policy at s' (online nets choose,
+   target nets evaluate, as in double Q-learning):
+       pi*(.|s') = argmin_pi pi^T Q_C(s')  s.t. (pi - pi_B(.|s'))^T Q_L(s') <= eps',
+       Q_L = Q_D + eps' Q_T  (Q_T does not depend on the action, so it cancels in the constraint),
+       y_c = c_{n:n+N1} + alpha^k pi*(s')^T Q_C^-(s'),  y_d likewise with d and Q_D^-;
+4. minimise the importance-weighted squared TD errors of Q_C and Q_D; the new priority of a
+   sample is |delta_c| + |delta_d|, windowed by the replay (eta max + (1 - eta) mean);
+5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
+   infinite where pi* is zero).
+
+Target copies: the policy every 5 episodes, Q_C and Q_D every 25 episodes (the paper's
+periods). The policy starts distance-seeking: it is fitted to pi(a|s) ~ exp(-|q'_a - q_F| / T)
+before training (the paper fits the inverse distance; the temperature makes it a distribution
+that still explores).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+
+from uavtl_cli.agents.base import Agent
+from uavtl_cli.agents.networks import PolicyNetwork, QNetwork
+from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+
+
+class RobustDDQN(Agent):
+    algo = "robust"
+    network_names = ("q_c", "q_d", "policy")
+    optimizer_names = ("q_opt", "policy_opt")
+
+    def __init__(self, cfg: dict, world, device: str = "cpu"):
+        super().__init__(cfg, world, device)
+        rc = cfg["robust"]
+        self.q_c = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
+        self.q_d = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
+        self.policy = PolicyNetwork(self.obs_dim, self.n_actions, rc["policy_hidden"]).to(self.device)
+        q_params = [*self.q_c.parameters(), *self.q_d.parameters()]
+        self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], foreach=True)
+        self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], foreach=True)
+        self.q_t0 = float(stopping_time_value(0, world.max_steps, cfg["discount"]))
+        self.eps = 0.0
+        if rc["init_steps"] > 0:
+            self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
+        self.q_c_target = copy.deepcopy(self.q_c)
+        self.q_d_target = copy.deepcopy(self.q_d)
+        self.policy_target = copy.deepcopy(self.policy)
+
+    # -- initialisation ------------------------------------------------------------------
+    def distance_seeking_probs(self, pos_m: np.ndarray, temperature_m: float) -> np.ndarray:
+        """pi(a|q) ~ exp(-(|q'_a - q_F| - min_a |q'_a - q_F|) / T) for the moves' targets q'."""
+        w = self.world
+        nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
+        dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
+        logits = -(dist - dist.min(axis=1, keepdims=True)) / temperature_m
+        p = np.exp(logits)
+        return p / p.sum(axis=1, keepdims=True)
+
+    def fit_distance_seeking(self, steps: int, temperature_m: float, batch: int = 256) -> None:
+        opt = torch.optim.Adam(self.policy.parameters(), lr=1e-3)
+        area = self.world.area_m
+        for _ in range(steps):
+            pos = self.rng.uniform(0.0, area, (batch, 2))
+            target = self.tensor(self.distance_seeking_probs(pos, temperature_m))
+            logp = torch.log_softmax(self.policy(self.tensor(pos / area)), dim=1)
+            loss = -(target * logp).sum(dim=1).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    # -- acting --------------------------------------------------------------------------
+    def begin_episode(self, obs: np.ndarray) -> None:
+        with torch.no_grad():
+            s0 = self.tensor(obs[None])
+            pi_b = self.policy_target.probs(s0)
+            d0 = (pi_b * self.q_d(s0)).sum().item()
+        self.eps = (self.world.failure_budget - d0) / self.q_t0
+
+    def episode_eps(self) -> float:
+        return self.eps
+
+    def explore(self, obs: np.ndarray, step: int) -> int:
+        with torch.no_grad():
+            p = self.policy.probs(self.tensor(obs[None]))[0].cpu().numpy().astype(np.float64)
+        return int(self.rng.choice(self.n_actions, p=p / p.sum()))
+
+    def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.policy(obs)
+
+    # -- learning ------------------------------------------------------------------------
+    def learn(self) -> dict:
+        b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
+        obs, nxt = self.tensor(b.obs), self.tensor(b.next_obs)
+        act = torch.as_tensor(b.action, device=self.device)
+        eps = self.tensor(b.eps).double()
+        keep = self.tensor(b.discount * (1.0 - b.done))
+        n = obs.shape[0]
+        with torch.no_grad():
+            pi_b = self.policy_target.probs(torch.cat([obs, nxt])).double()  # baseline pi_B
+            # Safe policy at s': the online networks choose, the targets evaluate.
+            pi_next, _ = solve_safe_policy(self.q_c(nxt).double(), self.q_d(nxt).double(),
+                                           pi_b[n:], eps)
+            pi_next = pi_next.float()
+            y_c = self.tensor(b.cost) + keep * (pi_next * self.q_c_target(nxt)).sum(1)
+            y_d = self.tensor(b.constraint) + keep * (pi_next * self.q_d_target(nxt)).sum(1)
+        q_c_all, q_d_all = self.q_c(obs), self.q_d(obs)
+        delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
+        delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
+        q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()
+        # The distillation target pi*(.|s), from the same (pre-update) Q values.
+        target_pi, _ = solve_safe_policy(q_c_all.detach().double(), q_d_all.detach().double(),
+                                         pi_b[:n], eps)
+        self.q_opt.zero_grad()
+        q_loss.backward()
+        self.q_opt.step()
+        self.replay.update_td(b.idx, (delta_c.abs() + delta_d.abs()).detach().cpu().numpy())
+
+        logp = torch.log_softmax(self.policy(obs), dim=1)
+        policy_loss = -(target_pi.float() * logp).sum(1).mean()
+        self.policy_opt.zero_grad()
+        policy_loss.backward()
+        self.policy_opt.step()
+        return {"q_loss": q_loss.item(), "policy_loss": policy_loss.item()}
+
+    def end_episode(self) -> None:
+        super().end_episode()
+        rc = self.cfg["robust"]
+        if self.episode % rc["policy_target_every"] == 0:
+            self.policy_target.load_state_dict(self.policy.state_dict())
+        if self.episode % rc["q_target_every"] == 0:
+            self.q_c_target.load_state_dict(self.q_c.state_dict())
+            self.q_d_target.load_state_dict(self.q_d.state_dict())
+
+    def extra_counters(self) -> dict:
+        return {"eps": self.eps}
+
+    def load_extra_counters(self, counters: dict) -> None:
+        self.eps = float(counters["eps"])

@@ -1,0 +1,237 @@
+"""The training loop: episodes, per-episode logs, periodic evaluation, checkpoints, resume.
+
+A run is a pure function of its resolved config (scenario + training) and its folder: killed at
+any point and resumed, it reaches the same weights and logs as an uninterrupted run on CPU. The
+checkpoint holds the agent's whole state (networks, targets, optimisers, replay, counters, RNG
+states) and the loop's (the start generator, wall time); logs are cut back to the checkpoint's
+episode on resume, so no episode is lost or logged twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.evaluation.metrics import evaluation_row
+from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+from uavtl_cli.io import atomic_write_text
+from uavtl_cli.policies.oracle import oracle_steps
+from uavtl_cli.seeding import rng_for
+from uavtl_cli.sim.core import UAVBatch
+from uavtl_cli.sim.world import World, sample_starts
+from uavtl_cli.training.runs import RunDir
+
+EPISODE_COLUMNS = ["episode", "steps", "return", "cost", "failures", "success", "violation",
+                   "teacher_share", "eps", "wall_s"]
+EVAL_COLUMNS = ["episode", "success_rate", "normalized_success", "oracle_success_rate",
+                "mean_steps", "mean_failures", "violation_rate", "timeout_rate", "wall_s"]
+CHECKPOINT_FORMAT = 1
+
+
+def make_agent(tcfg: dict, world: World, device: str):
+    if tcfg["algo"] == "robust":
+        from uavtl_cli.agents.robust import RobustDDQN
+
+        return RobustDDQN(tcfg, world, device)
+    from uavtl_cli.agents.dueling import DuelingDDQN
+
+    return DuelingDDQN(tcfg, world, device)
+
+
+def save_checkpoint(path: Path, state: dict) -> None:
+    """torch.save to a temporary file, then os.replace (never a partial checkpoint)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    try:
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def load_checkpoint(path: Path) -> dict:
+    """Load with ``weights_only=True``; a damaged file is a one-line error."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for a bad file
+        raise BadInputError(f"{path}: damaged or unreadable checkpoint ({type(exc).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise BadInputError(f"{path}: not a uavtl checkpoint (format {CHECKPOINT_FORMAT})")
+    return state
+
+
+def _truncate_csv(path: Path, columns: list[str], keep_through: int) -> None:
+    """Rewrite ``path`` keeping rows with episode <= ``keep_through`` (header always)."""
+    rows = []
+    if path.is_file():
+        with path.open(newline="") as f:
+            rows = [r for r in csv.DictReader(f) if int(r["episode"]) <= keep_through]
+    lines = [",".join(columns)] + [",".join(r[c] for c in columns) for r in rows]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+class CsvLog:
+    """Append-only CSV with a flush per row (the checkpoint is written after the rows)."""
+
+    def __init__(self, path: Path, columns: list[str]):
+        self.columns = columns
+        self.file = path.open("a", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=columns, lineterminator="\n")
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow({c: _fmt(row[c]) for c in self.columns})
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool | np.bool_):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return repr(float(v))
+    return str(v)
+
+
+class Trainer:
+    """Runs one training run in ``run`` on ``world`` (sub6 teacher or mmWave learner)."""
+
+    def __init__(self, run: RunDir, tcfg: dict, world: World, eval_cfg: dict, device: str = "cpu"):
+        self.run, self.cfg, self.world, self.device = run, tcfg, world, device
+        self.eval_cfg = eval_cfg  # the scenario's evaluation section: fixed-start seed
+        torch.set_num_threads(tcfg["torch_threads"])
+        self.agent = make_agent(tcfg, world, device)
+        self.starts_rng = rng_for(tcfg["seed"], "train.starts")
+        self.wall_s = 0.0
+        ev = self.eval_settings()
+        self.eval_starts = evaluation_starts(world, ev["episodes"], ev["seed"])[: tcfg["eval_starts"]]
+        self.eval_oracle = oracle_steps(world, self.eval_starts)
+
+    def eval_settings(self) -> dict:
+        return self.eval_cfg
+
+    # -- checkpointing ---------------------------------------------------------------------
+    def state(self) -> dict:
+        return {"format": CHECKPOINT_FORMAT, "agent": self.agent.state_dict(),
+                "loop": {"starts_rng": self.starts_rng.bit_generator.state, "wall_s": self.wall_s},
+                "extra": self.extra_state()}
+
+    def extra_state(self) -> dict:
+        return {}
+
+    def load_extra_state(self, extra: dict) -> None:  # noqa: B027
+        pass
+
+    def restore(self) -> int:
+        """Load the checkpoint if any; cut the logs back to it. Returns episodes done."""
+        done = 0
+        if self.run.checkpoint.is_file():
+            state = load_checkpoint(self.run.checkpoint)
+            self.agent.load_state_dict(state["agent"])
+            self.starts_rng.bit_generator.state = state["loop"]["starts_rng"]
+            self.wall_s = float(state["loop"]["wall_s"])
+            self.load_extra_state(state.get("extra", {}))
+            done = self.agent.episode
+        _truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
+        _truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
+        return done
+
+    # -- evaluation ------------------------------------------------------------------------
+    def periodic_eval(self, episode: int) -> dict:
+        eps = rollout(self.agent, self.world, self.eval_starts, self.eval_settings()["seed"])
+        row = evaluation_row(self.agent.algo, self.run.name, self.world.env, self.world.band,
+                             self.world.failure_budget, eps, self.eval_oracle)
+        return {"episode": episode, **{k: row[k] if row[k] is not None else float("nan")
+                                       for k in EVAL_COLUMNS[1:-1]}, "wall_s": self.wall_s}
+
+    def final_eval(self) -> dict:
+        ev = self.eval_settings()
+        starts = evaluation_starts(self.world, self.cfg["final_eval_episodes"], ev["seed"])
+        eps = rollout(self.agent, self.world, starts, ev["seed"])
+        row = evaluation_row(self.agent.algo, self.run.name, self.world.env, self.world.band,
+                             self.world.failure_budget, eps, oracle_steps(self.world, starts))
+        atomic_write_text(self.run.final_eval, json.dumps({"rows": [row]}, indent=2) + "\n")
+        return row
+
+    # -- one episode -----------------------------------------------------------------------
+    def choose_action(self, obs: np.ndarray, step: int) -> tuple[int, bool]:
+        """(action, taken by a teacher?); the transfer learner overrides this."""
+        return self.agent.explore(obs, step), False
+
+    def begin_episode(self, obs: np.ndarray) -> None:
+        self.agent.begin_episode(obs)
+
+    def run_episode(self, batch: UAVBatch) -> dict:
+        start = sample_starts(self.world, 1, self.starts_rng)
+        obs = batch.reset(start)[0]
+        self.begin_episode(obs)
+        ret = cost = 0.0
+        teacher = 0
+        step = 0
+        while not batch.done[0]:
+            action, by_teacher = self.choose_action(obs, step)
+            teacher += int(by_teacher)
+            out = batch.step(np.array([action]))
+            nxt = out.observation[0].copy()
+            self.agent.observe(obs, action, out.cost[0], out.constraint_cost[0], out.reward[0],
+                               nxt, bool(out.terminated[0]), bool(out.truncated[0]))
+            ret += float(out.reward[0])
+            cost += float(out.cost[0])
+            obs = nxt
+            step += 1
+        return {"steps": int(batch.steps[0]), "return": ret, "cost": cost,
+                "failures": int(batch.failures[0]), "success": bool(batch.success[0]),
+                "violation": bool(batch.failures[0] > self.world.failure_budget),
+                "teacher_share": teacher / max(step, 1), "eps": self.agent.episode_eps()}
+
+    # -- the run ---------------------------------------------------------------------------
+    def train(self, on_episode: Callable[[int, dict, dict], None] | None = None,
+              stop_after: int | None = None) -> dict | None:
+        """Train to ``cfg['episodes']`` (or stop after ``stop_after`` episodes, for tests).
+        Returns the final evaluation row when training completes."""
+        done = self.restore()
+        total = self.cfg["episodes"]
+        episodes = CsvLog(self.run.episodes_csv, EPISODE_COLUMNS)
+        evals = CsvLog(self.run.evals_csv, EVAL_COLUMNS)
+        batch = UAVBatch(self.world, 1)
+        recent = deque(maxlen=100)
+        try:
+            if done == 0:
+                evals.write(self.periodic_eval(0))
+            t_last = time.perf_counter()
+            for ep in range(done, total):
+                if stop_after is not None and ep - done >= stop_after:
+                    return None
+                stats = self.run_episode(batch)
+                self.agent.end_episode()
+                now = time.perf_counter()
+                self.wall_s += now - t_last
+                t_last = now
+                row = {"episode": ep, **stats, "wall_s": self.wall_s}
+                episodes.write(row)
+                recent.append(stats)
+                finished = ep + 1
+                if finished % self.cfg["eval_every"] == 0 or finished == total:
+                    evals.write(self.periodic_eval(finished))
+                if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
+                    save_checkpoint(self.run.checkpoint, self.state())
+                if on_episode is not None:
+                    on_episode(finished, row, {
+                        "success": float(np.mean([s["success"] for s in recent])),
+                        "failures": float(np.mean([s["failures"] for s in recent]))})
+                t_last = time.perf_counter()
+        finally:
+            episodes.close()
+            evals.close()
+        return self.final_eval()

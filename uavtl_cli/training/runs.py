@@ -1,0 +1,113 @@
+"""Run folders (spec 12): names, layout, resolved config and metadata."""
+
+from __future__ import annotations
+
+import json
+import platform
+import re
+import sys
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+from uavtl_cli import __version__
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import atomic_write_text
+
+_NAME = re.compile(r"^[A-Za-z0-9._-]+$")
+
+
+def validate_run_name(name: str) -> str:
+    """Letters, digits, '.', '_' and '-' only; not '.' or '..' (a run name is a folder name)."""
+    if not _NAME.match(name) or name in (".", "..") or len(name) > 100:
+        raise BadInputError(
+            f"invalid run name '{name}': use letters, digits, '.', '_' and '-' only")
+    return name
+
+
+def runs_root(workdir: Path) -> Path:
+    return Path(workdir) / "runs"
+
+
+def existing_runs(workdir: Path) -> list[str]:
+    root = runs_root(workdir)
+    if not root.is_dir():
+        return []
+    return sorted((p.name for p in root.iterdir() if (p / "config.yaml").is_file()), key=_natural)
+
+
+def _natural(name: str):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def next_run_name(workdir: Path) -> str:
+    """run1, run2, ...: the first free number after the highest used."""
+    used = [int(m.group(1)) for n in existing_runs(workdir) if (m := re.fullmatch(r"run(\d+)", n))]
+    n = max(used, default=0) + 1
+    while (runs_root(workdir) / f"run{n}").exists():
+        n += 1
+    return f"run{n}"
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """Paths of one run folder."""
+
+    root: Path
+
+    @property
+    def name(self) -> str:
+        return self.root.name
+
+    @property
+    def config(self) -> Path:
+        return self.root / "config.yaml"
+
+    @property
+    def meta(self) -> Path:
+        return self.root / "meta.json"
+
+    @property
+    def episodes_csv(self) -> Path:
+        return self.root / "metrics" / "episodes.csv"
+
+    @property
+    def evals_csv(self) -> Path:
+        return self.root / "metrics" / "evals.csv"
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.root / "checkpoints" / "latest.pt"
+
+    @property
+    def final_eval(self) -> Path:
+        return self.root / "final_eval.json"
+
+    def read_config(self) -> dict:
+        try:
+            return yaml.safe_load(self.config.read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError) as exc:
+            raise BadInputError(f"{self.config}: unreadable run config ({exc})") from None
+
+
+def versions() -> dict:
+    import numba
+    import numpy
+    import torch
+
+    return {"uavtl": __version__, "python": platform.python_version(), "torch": torch.__version__,
+            "numpy": numpy.__version__, "numba": numba.__version__, "platform": platform.platform()}
+
+
+def write_run_files(run: RunDir, config: dict, city_hash: str) -> None:
+    """config.yaml (fully resolved) and meta.json (versions, command, seed, city hash)."""
+    (run.root / "metrics").mkdir(parents=True, exist_ok=True)
+    (run.root / "checkpoints").mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run.config, yaml.safe_dump(config, sort_keys=False, default_flow_style=None))
+    meta = {"run": run.name, "command": " ".join(["uavtl", *sys.argv[1:]]),
+            "seed": config["training"]["seed"], "city_config_sha256": city_hash,
+            "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "versions": versions()}
+    atomic_write_text(run.meta, json.dumps(meta, indent=2) + "\n")
