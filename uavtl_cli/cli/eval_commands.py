@@ -29,81 +29,96 @@ map_option = click.option(
 @city_options
 @band_option
 @map_option
-@click.option(
-    "--policy",
-    "policies",
-    multiple=True,
-    metavar="NAME",
-    help="oracle, greedy or random; repeat for one table. [default: all three]",
-)
-@click.option(
-    "--episodes",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Evaluation episodes from the fixed starts. [default: 500]",
-)
-@click.option(
-    "--d-th",
-    "d_th",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Failure budget d_th. [default: the scenario's, 10]",
-)
-@click.option(
-    "--eval-seed",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Seed of the fixed starts. [default: the scenario's]",
-)
-@click.option(
-    "--out",
-    "out_dir",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/ENV-BAND].",
-)
-def eval_command(
-    env,
-    scenario_file,
-    seed,
-    samples,
-    cell_size,
-    workdir,
-    band,
-    map_file,
-    policies,
-    episodes,
-    d_th,
-    eval_seed,
-    out_dir,
-):
-    """Evaluate policies from the fixed evaluation starts and write the tables.
+@click.option("--policy", "policies", multiple=True, metavar="NAME",
+              help="oracle, greedy or random; repeat for one table.")
+@click.option("--run", "runs", multiple=True, metavar="NAME",
+              help="A trained run (its own city and band); repeat for several.")
+@click.option("--episodes", type=click.IntRange(min=1), default=None,
+              help="Evaluation episodes from the fixed starts. [default: 500]")
+@click.option("--d-th", "d_th", type=click.IntRange(min=0), default=None,
+              help="Failure budget d_th. [default: the scenario's, 10]")
+@click.option("--eval-seed", type=click.IntRange(min=0), default=None,
+              help="Seed of the fixed starts. [default: the scenario's]")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].")
+def eval_command(env, scenario_file, seed, samples, cell_size, workdir, band, map_file, policies,
+                 runs, episodes, d_th, eval_seed, out_dir):
+    """Evaluate yardsticks and trained runs from the fixed evaluation starts; write the tables.
 
-    Every policy in one call shares the same starts and the oracle's solution of them, so the
-    normalised success is success / oracle success on the same starts (spec 11).
+    Every policy of one city and band shares the same starts and the oracle's solution of them,
+    so the normalised success is success / oracle success on the same starts (spec 11). With
+    --run, each run is evaluated on its own city and band, beside the oracle, greedy and random
+    yardsticks of that city and band. With neither --policy nor --run, every run in the work
+    directory is evaluated that way (or, when there are none, the three yardsticks).
 
     \b
     Examples:
       uavtl eval --policy oracle --policy greedy --policy random --env highrise --band sub6
-      uavtl eval --env urban --band mmwave --episodes 200 --d-th 5 --out results/urban-mm
+      uavtl eval --run run1 --episodes 500
+      uavtl eval --episodes 500
     """
-    from uavtl_cli.evaluation.evaluate import evaluate
     from uavtl_cli.evaluation.tables import rich_table, write_tables
-    from uavtl_cli.policies import YARDSTICKS, make_yardstick
-    from uavtl_cli.sim.world import world_from_city
+    from uavtl_cli.policies import YARDSTICKS
+    from uavtl_cli.training.runs import existing_runs
 
-    chosen = [make_yardstick(p) for p in (policies or YARDSTICKS)]
-    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
-    world = world_from_city(city, band, d_th)
-    ev = city.cfg["evaluation"]
-    rows = evaluate(
-        world, chosen, episodes or ev["episodes"], ev["seed"] if eval_seed is None else eval_seed
-    )
-    out = Path(out_dir) if out_dir else Path(workdir) / "eval" / f"{world.env}-{band}"
-    title = f"{world.env} / {band}, d_th = {world.failure_budget}"
+    if policies:
+        rows = _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band,
+                                map_file, policies, episodes, d_th, eval_seed)
+        default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
+    else:
+        names = list(runs) or existing_runs(Path(workdir))
+        if not names:
+            rows = _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band,
+                                    map_file, YARDSTICKS, episodes, d_th, eval_seed)
+            default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
+        else:
+            rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed)
+            default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
+    out = Path(out_dir) if out_dir else default_out
+    title = "evaluation" if len({(r["env"], r["band"]) for r in rows}) > 1 else (
+        f"{rows[0]['env']} / {rows[0]['band']}, d_th = {rows[0]['d_th']}")
     paths = write_tables(rows, out, caption=f"Evaluation: {title}")
     console().print(rich_table(rows, title))
     console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
+
+
+def _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band, map_file,
+                     names, episodes, d_th, eval_seed) -> list[dict]:
+    from uavtl_cli.evaluation.evaluate import evaluate
+    from uavtl_cli.policies import make_yardstick
+    from uavtl_cli.sim.world import world_from_city
+
+    chosen = [make_yardstick(p) for p in names]
+    city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
+    world = world_from_city(city, band, d_th)
+    ev = city.cfg["evaluation"]
+    return evaluate(world, chosen, episodes or ev["episodes"],
+                    ev["seed"] if eval_seed is None else eval_seed)
+
+
+def _eval_runs(workdir: Path, names, episodes, d_th, eval_seed) -> list[dict]:
+    """Each run with the yardsticks of its (city, band), yardsticks once per group."""
+    from dataclasses import replace
+
+    from uavtl_cli.evaluation.evaluate import evaluate
+    from uavtl_cli.policies import YARDSTICKS, make_yardstick
+    from uavtl_cli.training.load import find_run, load_trained
+
+    groups: dict[tuple, dict] = {}
+    for name in names:
+        agent, world, config = load_trained(find_run(workdir, name), workdir)
+        if d_th is not None:
+            world = replace(world, failure_budget=d_th)
+        key = (world.config_sha256, world.band, world.failure_budget)
+        group = groups.setdefault(key, {"world": world, "ev": config["scenario"]["evaluation"],
+                                        "policies": [make_yardstick(y) for y in YARDSTICKS]})
+        group["policies"].append(agent)
+    rows: list[dict] = []
+    for group in groups.values():
+        ev = group["ev"]
+        rows += evaluate(group["world"], group["policies"], episodes or ev["episodes"],
+                         ev["seed"] if eval_seed is None else eval_seed)
+    return rows
 
 
 def validity_table(city, results: list[dict]):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,8 @@ import yaml
 
 from uavtl_cli.config.schema import MAP_SECTIONS, SCHEMA, Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
+
+_FLOAT_TEXT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
 # Bump when the map estimator changes so that old caches are rebuilt, not trusted.
 MAP_ALGORITHM_VERSION = 1
@@ -72,6 +75,8 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
             raise BadInputError(f"{where}: {value!r} is not one of {', '.join(field.choices)}")
         return value
     if kind in ("int", "float"):
+        if kind == "float" and isinstance(value, str) and _FLOAT_TEXT.match(value.strip()):
+            value = float(value)  # YAML 1.1 reads 1e-6 (no dot) as text; accept it as a number
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise BadInputError(f"{where}: expected a number, got {value!r}")
         if kind == "int" and not (isinstance(value, int) or float(value).is_integer()):

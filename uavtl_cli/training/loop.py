@@ -111,6 +111,8 @@ class Trainer:
         self.run, self.cfg, self.world, self.device = run, tcfg, world, device
         self.eval_cfg = eval_cfg  # the scenario's evaluation section: fixed-start seed
         torch.set_num_threads(tcfg["torch_threads"])
+        # Adam's second moments decay into denormal floats, which run ~10x slower on x86.
+        torch.set_flush_denormal(True)
         self.agent = make_agent(tcfg, world, device)
         self.starts_rng = rng_for(tcfg["seed"], "train.starts")
         self.wall_s = 0.0

@@ -1,0 +1,38 @@
+"""Load a trained run as a policy (for ``uavtl eval --run``, transfer and reports)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.training.runs import RunDir, existing_runs, runs_root, validate_run_name
+
+
+def find_run(workdir: Path, name: str) -> RunDir:
+    validate_run_name(name)
+    run = RunDir(runs_root(workdir) / name)
+    if not run.config.is_file():
+        runs = existing_runs(workdir)
+        raise BadInputError(f"no run '{name}' in {runs_root(workdir)} (runs: {', '.join(runs) or 'none'})")
+    return run
+
+
+def load_trained(run: RunDir, workdir: Path, band: str | None = None, device: str = "cpu"):
+    """(agent, world, config) of a run from its latest checkpoint. ``band`` defaults to the
+    run's own band; the city map is built or reused from the stored scenario."""
+    from uavtl_cli.maps.cache import default_map_path, ensure_city_map
+    from uavtl_cli.sim.world import world_from_city
+    from uavtl_cli.training.loop import load_checkpoint, make_agent
+
+    config = run.read_config()
+    if not run.checkpoint.is_file():
+        raise BadInputError(f"run '{run.name}' has no checkpoint yet")
+    scenario = config["scenario"]
+    city, _ = ensure_city_map(scenario, default_map_path(workdir, scenario), ["sub6", "mmwave"])
+    world = world_from_city(city, band or config["band"])
+    tcfg = {**config["training"], "robust": {**config["training"]["robust"], "init_steps": 0}}
+    agent = make_agent(tcfg, world, device)
+    agent.load_state_dict(load_checkpoint(run.checkpoint)["agent"])
+    agent.run = run.name
+    agent.name = config["training"]["algo"]
+    return agent, world, config
