@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 import uavtl_cli
-from uavtl_cli.config.scenario import config_hash, load_scenario, with_overrides
+from uavtl_cli.config.scenario import config_hash, load_scenario, resolve, with_overrides
 from uavtl_cli.config.schema import SCHEMA
 from uavtl_cli.errors import BadInputError, CacheError, UavtlError
 from uavtl_cli.maps.builder import BANDS, band_attrs, build_city_map
@@ -120,7 +120,8 @@ SLOW_YAML = scenario_yaml("slow", 1000, 2000, adaptive=False, sites=URBAN_SITES)
 
 @pytest.fixture(scope="module")
 def small_cfg() -> dict:
-    return with_overrides(load_scenario("urban"), SMALL)
+    # Independent of the shipped urban.yaml (whose deployment is tuned per spec 8).
+    return with_overrides(resolve(yaml.safe_load(SMALL_YAML), "small.yaml"), {"name": "urban"})
 
 
 @pytest.fixture(scope="module")
@@ -252,7 +253,8 @@ def test_file_layout_with_raw_h5py(map_file, small_city, small_cfg):
         sub6, mm = f["bands/sub6"].attrs, f["bands/mmwave"].attrs
         assert sub6["frequency_hz"] == 2e9 and mm["frequency_hz"] == 28e9
         assert sub6["bandwidth_hz"] == 10e6 and mm["bandwidth_hz"] == 100e6
-        assert sub6["tx_power_dbm"] == 36.0 and mm["tx_power_dbm"] == 30.0
+        assert sub6["tx_power_dbm"] == small_cfg["bands"]["sub6"]["tx_power_dbm"] == 36.0
+        assert mm["tx_power_dbm"] == small_cfg["bands"]["mmwave"]["tx_power_dbm"]
         assert sub6["noise_dbm"] == pytest.approx(-104.0) and mm["noise_dbm"] == -90.0
         assert sub6["tilt_deg"] == 10.0 and mm["tilt_deg"] == -10.0
         assert sub6["path_loss"] == "uma_av" and mm["path_loss"] == "power_law"
@@ -383,7 +385,7 @@ def test_hash_covers_map_keys(small_cfg, key, value):
 def test_hash_is_canonical(small_cfg):
     """Ints and floats from YAML resolve the same; key order does not matter."""
     from_yaml_like = with_overrides(
-        load_scenario("urban"),
+        resolve(yaml.safe_load(SMALL_YAML), "x"),
         {**SMALL, "area_m": 200, "sites.positions_m": [[100, 100]]},
     )
     assert config_hash(from_yaml_like) == config_hash(small_cfg)

@@ -186,7 +186,8 @@ import hashlib, numpy as np
 from uavtl_cli.config.scenario import load_scenario, with_overrides
 from uavtl_cli.maps.builder import build_city_map
 cfg = with_overrides(load_scenario("dense_urban"), {"area_m": 300.0, "map.samples": 500,
-                     "sites.positions_m": [[150.0, 150.0], [60.0, 250.0]]})
+                     "sites.positions_m": [[150.0, 150.0], [60.0, 250.0]],
+                     "mission.goal_m": [200.0, 200.0]})
 city = build_city_map(cfg)
 h = hashlib.sha256()
 for b in city.bands.values():

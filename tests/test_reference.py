@@ -22,6 +22,7 @@ def _cells(env: str, band: str, association: str):
             "map.adaptive": False,
             "map.association": association,
             "sites.positions_m": [[200.0, 200.0], [50.0, 350.0]],
+            "mission.goal_m": [300.0, 300.0],
         },
     )
     layout = generate_buildings(cfg["city"], cfg["area_m"], cfg["seed"])

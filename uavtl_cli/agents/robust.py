@@ -29,6 +29,7 @@ import copy
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.networks import PolicyNetwork, QNetwork
@@ -53,6 +54,8 @@ class RobustDDQN(Agent):
         self.eps = 0.0
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
+        if rc["q_prior_steps"] > 0:
+            self.fit_cost_prior(rc["q_prior_steps"])
         self.q_c_target = copy.deepcopy(self.q_c)
         self.q_d_target = copy.deepcopy(self.q_d)
         self.policy_target = copy.deepcopy(self.policy)
@@ -75,6 +78,33 @@ class RobustDDQN(Agent):
             target = self.tensor(self.distance_seeking_probs(pos, temperature_m))
             logp = torch.log_softmax(self.policy(self.tensor(pos / area)), dim=1)
             loss = -(target * logp).sum(dim=1).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    def free_space_cost(self, pos_m: np.ndarray) -> np.ndarray:
+        """Q_C prior: c(q'_a) + discounted cost of flying on to the goal in free space along a
+        shortest lattice path, the distance to the goal shrinking by one step per move."""
+        w, g = self.world, self.cfg["discount"]
+        nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
+        nxt = np.clip(nxt, 0.0, w.area_m - 1e-6)
+        dx = np.maximum(np.abs(nxt[..., 0] - w.goal_m[0]) - w.goal_half_width_m, 0.0)
+        dy = np.maximum(np.abs(nxt[..., 1] - w.goal_m[1]) - w.goal_half_width_m, 0.0)
+        k = np.ceil(dx / w.step_m) + np.ceil(dy / w.step_m)  # moves still needed after a
+        dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
+        out = w.move_penalty + dist / w.area_m
+        t = np.arange(1, w.max_steps + 1)
+        later = (w.move_penalty + np.maximum(dist[..., None] - w.step_m * t, 0.0) / w.area_m)
+        later = later * g ** t * (t <= k[..., None])
+        return out + later.sum(-1)
+
+    def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
+        opt = torch.optim.Adam(self.q_c.parameters(), lr=1e-3)
+        area = self.world.area_m
+        for _ in range(steps):
+            pos = self.rng.uniform(0.0, area, (batch, 2))
+            target = self.tensor(self.free_space_cost(pos))
+            loss = F.mse_loss(self.q_c(self.tensor(pos / area)), target)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -126,6 +156,8 @@ class RobustDDQN(Agent):
         self.q_opt.step()
         self.replay.update_td(b.idx, (delta_c.abs() + delta_d.abs()).detach().cpu().numpy())
 
+        if self.episode < self.cfg["robust"]["policy_warmup_episodes"]:
+            return {"q_loss": q_loss.item()}
         logp = torch.log_softmax(self.policy(obs), dim=1)
         policy_loss = -(target_pi.float() * logp).sum(1).mean()
         self.policy_opt.zero_grad()

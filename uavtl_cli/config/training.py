@@ -44,6 +44,10 @@ TRAIN_SCHEMA: Schema = {
         "init_temperature_m": Field("float", 10.0, "distance-seeking init: pi ~ exp(-d(q')/T)",
                                     0.0, exclusive_minimum=True),
         "init_steps": Field("int", 400, "supervised steps of the distance-seeking init", 0),
+        "q_prior_steps": Field("int", 0, "supervised steps fitting Q_C to the free-space cost-to-go "
+                               "of the distance-seeking path (0 = off)", 0),
+        "policy_warmup_episodes": Field("int", 0, "episodes before the first policy update "
+                                        "(Q_C and Q_D learn first)", 0),
     },
     "dueling": {
         "replay_size": Field("int", 100_000, "replay capacity", 1),

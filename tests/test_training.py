@@ -1,0 +1,177 @@
+"""Training runs: folder layout, exact resume after a kill, CLI errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from uavtl_cli.config.scenario import resolve
+from uavtl_cli.config.training import resolve_training
+from uavtl_cli.maps.builder import build_city_map
+from uavtl_cli.sim.world import world_from_city
+from uavtl_cli.training.loop import EPISODE_COLUMNS, Trainer, load_checkpoint
+from uavtl_cli.training.runs import RunDir, write_run_files
+
+SCENARIO = {
+    "name": "tiny", "area_m": 200.0,
+    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
+    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
+    "map": {"samples": 200},
+    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
+    "evaluation": {"episodes": 40},
+}
+SMALL = {"episodes": 14, "checkpoint_every": 5, "eval_every": 5, "eval_starts": 10,
+         "final_eval_episodes": 20, "learning_starts": 40, "n_step": 3, "batch_size": 16,
+         "robust": {"q_hidden": [16, 16], "policy_hidden": [32, 16], "init_steps": 20,
+                    "replay_size": 5000},
+         "dueling": {"hidden": [32, 16], "replay_size": 5000}}
+
+
+@pytest.fixture(scope="module")
+def world():
+    cfg = resolve(SCENARIO, "test")
+    return world_from_city(build_city_map(cfg), "sub6"), cfg
+
+
+def _cfg(algo):
+    return resolve_training({**SMALL, "algo": algo})
+
+
+def _train(root: Path, world, algo, stop_after=None):
+    w, scenario = world
+    run = RunDir(root)
+    if not run.config.exists():
+        write_run_files(run, {"scenario": scenario, "training": _cfg(algo), "band": "sub6",
+                              "env": "tiny"}, "x")
+    return Trainer(run, _cfg(algo), w, scenario["evaluation"]).train(stop_after=stop_after)
+
+
+def _logs(run: Path) -> list[dict]:
+    with (run / "metrics" / "episodes.csv").open() as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+def _evals(run: Path) -> list[dict]:
+    with (run / "metrics" / "evals.csv").open() as f:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_resume_matches_uninterrupted_run(tmp_path, world, algo):
+    full = _train(tmp_path / "full", world, algo)
+    # "killed" after 12 episodes: the last checkpoint is at 10, episodes 10-11 are logged twice
+    # unless the resume cuts them back
+    assert _train(tmp_path / "cut", world, algo, stop_after=12) is None
+    assert len(_logs(tmp_path / "cut")) == 12
+    resumed = _train(tmp_path / "cut", world, algo)
+    assert _logs(tmp_path / "cut") == _logs(tmp_path / "full")
+    assert [r["episode"] for r in _logs(tmp_path / "full")] == [str(i) for i in range(14)]
+    assert _evals(tmp_path / "cut") == _evals(tmp_path / "full")
+    a = load_checkpoint(tmp_path / "full" / "checkpoints" / "latest.pt")["agent"]
+    b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "latest.pt")["agent"]
+    for name, state in a["modules"].items():
+        for key, tensor in state.items():
+            assert torch.equal(tensor, b["modules"][name][key]), (name, key)
+    assert a["counters"] == b["counters"]
+    assert {**full, "run": None} == {**resumed, "run": None}
+
+
+def test_run_folder_contents(tmp_path, world):
+    row = _train(tmp_path / "r", world, "robust")
+    run = tmp_path / "r"
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["training"]["algo"] == "robust" and config["scenario"]["name"] == "tiny"
+    meta = json.loads((run / "meta.json").read_text())
+    assert {"command", "seed", "city_config_sha256", "versions"} <= set(meta)
+    assert {"uavtl", "torch", "numpy", "numba", "python"} <= set(meta["versions"])
+    with (run / "metrics" / "episodes.csv").open() as f:
+        assert next(csv.reader(f)) == EPISODE_COLUMNS
+    final = json.loads((run / "final_eval.json").read_text())["rows"][0]
+    assert final == row and final["episodes"] == 20 and final["run"] == "r"
+    state = torch.load(run / "checkpoints" / "latest.pt", weights_only=True)
+    assert state["agent"]["counters"]["episode"] == 14
+
+
+def _scenario_file(tmp_path: Path) -> Path:
+    p = tmp_path / "tiny.yaml"
+    p.write_text(yaml.safe_dump(SCENARIO))
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(yaml.safe_dump({**SMALL, "episodes": 60, "checkpoint_every": 3}))
+    return p, cfg
+
+
+def uavtl(*args, workdir: Path, **kw):
+    env = {**os.environ, "UAVTL_WORKDIR": str(workdir), "UAVTL_NO_PROGRESS": "1"}
+    return subprocess.run([sys.executable, "-m", "uavtl_cli", *args], capture_output=True,
+                          text=True, env=env, timeout=600, **kw)
+
+
+def test_sigkill_then_resume_matches(tmp_path):
+    scen, cfg = _scenario_file(tmp_path)
+    work = tmp_path / "w"
+    base = ["train", "--scenario", str(scen), "--config", str(cfg), "--quiet"]
+    assert uavtl(*base, "--name", "full", workdir=work).returncode == 0
+    env = {**os.environ, "UAVTL_WORKDIR": str(work), "UAVTL_NO_PROGRESS": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "uavtl_cli", *base, "--name", "cut"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = work / "runs" / "cut" / "metrics" / "episodes.csv"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        if log.is_file() and len(log.read_text().splitlines()) > 8:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (work / "runs" / "cut" / "checkpoints" / "latest.pt").is_file()
+    res = uavtl("train", "--name", "cut", "--resume", "--quiet", workdir=work)
+    assert res.returncode == 0, res.stderr
+    assert _logs(work / "runs" / "cut") == _logs(work / "runs" / "full")
+    a = json.loads((work / "runs" / "full" / "final_eval.json").read_text())["rows"][0]
+    b = json.loads((work / "runs" / "cut" / "final_eval.json").read_text())["rows"][0]
+    assert {k: v for k, v in a.items() if k != "run"} == {k: v for k, v in b.items() if k != "run"}
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--algo", "ppo"], "'ppo' is not one of"),
+        (["--name", "a/b"], "invalid run name 'a/b'"),
+        (["--name", ".."], "invalid run name '..'"),
+        (["--episodes", "-1"], "--episodes"),
+        (["--resume"], "--resume needs --name"),
+        (["--name", "ghost", "--resume"], "no run 'ghost' to resume"),
+    ],
+)
+def test_train_bad_input(tmp_path, args, fragment):
+    res = uavtl("train", *args, workdir=tmp_path)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:")
+    assert fragment in lines[0] and "Traceback" not in res.stderr
+
+
+def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
+    scen, cfg = _scenario_file(tmp_path)
+    small = tmp_path / "s.yaml"
+    small.write_text(yaml.safe_dump({**SMALL, "episodes": 4}))
+    base = ["train", "--scenario", str(scen), "--config", str(small), "--quiet"]
+    assert uavtl(*base, workdir=tmp_path / "w").returncode == 0  # named run1
+    assert (tmp_path / "w" / "runs" / "run1" / "final_eval.json").is_file()
+    res = uavtl(*base, "--name", "run1", workdir=tmp_path / "w")
+    assert res.returncode == 2 and "exists; use --resume" in res.stderr
+    ck = tmp_path / "w" / "runs" / "run1" / "checkpoints" / "latest.pt"
+    ck.write_bytes(ck.read_bytes()[: len(ck.read_bytes()) // 3])
+    res = uavtl("train", "--name", "run1", "--resume", workdir=tmp_path / "w")
+    assert res.returncode == 2 and "damaged or unreadable checkpoint" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    res = uavtl(*base, workdir=tmp_path / "w")  # the next free name
+    assert res.returncode == 0 and (tmp_path / "w" / "runs" / "run2").is_dir()
