@@ -22,7 +22,7 @@ from uavtl_cli.errors import BadInputError
 _FLOAT_TEXT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
 # Bump when the map estimator changes so that old caches are rebuilt, not trusted.
-MAP_ALGORITHM_VERSION = 1
+MAP_ALGORITHM_VERSION = 2
 
 
 def _scenario_root():

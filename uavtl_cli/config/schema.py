@@ -214,6 +214,7 @@ SCHEMA: Schema = {
             "float", 0.05, "P_out band around the threshold kept at full J", 0.0
         ),
         "adaptive_z": Field("float", 4.0, "standard errors of safety beyond the band", 0.0),
+        "adaptive_se": Field("float", 0.005, "stop once the standard error is this small", 0.0),
     },
     "mission": {
         "goal_m": Field("floats", [700.0, 800.0], "goal centre q_F = [x, y] [m]"),

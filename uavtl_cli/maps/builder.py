@@ -150,6 +150,7 @@ def compute_outage(
                 float(mp["outage_threshold"]),
                 float(mp["adaptive_margin"]),
                 float(mp["adaptive_z"]),
+                float(mp["adaptive_se"]),
             )
         p_out[start:stop], sinr_db[start:stop], used[start:stop] = a, b, c
         if on_chunk is not None:

@@ -6,9 +6,10 @@ With ``max_sinr`` association the UAV is served by the strongest instantaneous l
 SINR = max_k S_k / (N + sum_k S_k - max_k S_k); with ``min_outage`` each link's own outage
 frequency is counted and the cell keeps the lowest one (Zeng et al.'s public code).
 
-Adaptive sampling (spec 5): after ``min_samples`` and at every doubling, a cell stops when its
-estimate lies further than ``margin + z * SE`` from the failure threshold, so only cells near the
-threshold pay for all J samples (their standard error stays that of J samples).
+Adaptive sampling (spec 5): after every ``min_samples`` samples, a cell stops when its
+estimate lies further than ``margin + z * SE`` from the failure threshold, or when its standard
+error has reached ``se_target`` (spec 5 asks SE <= 0.005 within 0.05 of the threshold); other
+cells draw all J samples.
 """
 
 from __future__ import annotations
@@ -103,11 +104,12 @@ def fading_samples(key, index, kind, param, n):
 
 
 @nb.njit(cache=True, inline="always")
-def _should_stop(count, n, threshold, margin, z):
+def _should_stop(count, n, threshold, margin, z, se_target):
     p_hat = count / n
     p_tilde = (count + 2.0) / (n + 4.0)  # Agresti-Coull: no zero SE at p_hat = 0 or 1
     se = math.sqrt(p_tilde * (1.0 - p_tilde) / n)
-    return abs(p_hat - threshold) > margin + z * se
+    # Far from the threshold band, or as precise as spec 5 asks inside it.
+    return abs(p_hat - threshold) > margin + z * se or se <= se_target
 
 
 @nb.njit(cache=True, parallel=True)
@@ -127,6 +129,7 @@ def outage_kernel(
     outage_threshold,
     margin,
     z,
+    se_target,
 ):
     """Per-cell outage probability, dB of the mean serving SINR, and samples used.
 
@@ -176,10 +179,10 @@ def outage_kernel(
                     if sinr < sinr_threshold:
                         link_out[k] += 1.0
             if n == next_check and n < n_samples:
-                next_check = min(2 * next_check, n_samples)
+                next_check = min(next_check + min_samples, n_samples)
                 if association == MIN_OUTAGE:
                     out_count = link_out.min()
-                if _should_stop(out_count, n, outage_threshold, margin, z):
+                if _should_stop(out_count, n, outage_threshold, margin, z, se_target):
                     break
         if association == MIN_OUTAGE:
             best_k = 0

@@ -85,6 +85,7 @@ class CsvLog:
 
     def __init__(self, path: Path, columns: list[str]):
         self.columns = columns
+        path.parent.mkdir(parents=True, exist_ok=True)
         self.file = path.open("a", newline="")
         self.writer = csv.DictWriter(self.file, fieldnames=columns, lineterminator="\n")
 

@@ -1,0 +1,48 @@
+"""Learning on a small map: both agents end well above the random policy; the robust agent
+respects the failure budget that the straight (greedy) path breaks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.worlds import make_world
+from uavtl_cli.config.training import resolve_training
+from uavtl_cli.evaluation.evaluate import evaluate
+from uavtl_cli.policies import make_yardstick
+from uavtl_cli.training.loop import Trainer
+from uavtl_cli.training.runs import RunDir
+
+
+def block_world():
+    """200 m x 200 m, goal in the top-right corner, an outage block across the diagonal."""
+    failure = np.zeros((20, 20), np.uint8)
+    failure[5:15, 5:15] = 1
+    return make_world(failure=failure, n=20, goal=(175.0, 175.0), half=15.0, max_steps=60,
+                      budget=2)
+
+
+CONFIG = {"episodes": 150, "eval_every": 50, "eval_starts": 40, "final_eval_episodes": 200,
+          "learning_starts": 200, "checkpoint_every": 150, "n_step": 5,
+          "robust": {"q_prior_steps": 400, "policy_warmup_episodes": 20, "policy_lr": 1e-4},
+          "dueling": {"epsilon_fraction": 0.5, "lr": 1e-3}}
+
+
+@pytest.fixture(scope="module")
+def baselines():
+    world = block_world()
+    rows = evaluate(world, [make_yardstick(p) for p in ("oracle", "greedy", "random")], 200, 1)
+    return world, {r["policy"]: r for r in rows}
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_agents_learn_the_block(tmp_path, baselines, algo):
+    world, base = baselines
+    assert base["greedy"]["violation_rate"] > 0.3  # the straight path breaks the budget
+    assert base["random"]["success_rate"] < 0.1
+    cfg = resolve_training({**CONFIG, "algo": algo})
+    row = Trainer(RunDir(tmp_path / algo), cfg, world, {"episodes": 200, "seed": 1}).train()
+    assert row["success_rate"] > base["random"]["success_rate"] + 0.4
+    if algo == "robust":
+        assert row["violation_rate"] < 0.1
+        assert row["success_rate"] > base["greedy"]["success_rate"]
