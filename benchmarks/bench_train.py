@@ -1,0 +1,106 @@
+"""Training speed: gradient updates per second per algorithm, the cost of one training step,
+where the time goes, and peak memory.
+
+    python benchmarks/bench_train.py [--env highrise] [--updates 300] [--profile]
+
+Target (issue 4): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20 minutes on
+this 2-core machine, peak memory <= 2 GiB. The reference is one Adam update of a plain
+512-256-128-128 MLP on a batch of 32, in the same process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--env", default="highrise")
+    ap.add_argument("--updates", type=int, default=300)
+    ap.add_argument("--workdir", default="uavtl-work")
+    ap.add_argument("--profile", action="store_true")
+    args = ap.parse_args()
+
+    from _common import machine, peak_rss_mib
+
+    from uavtl_cli.config.training import resolve_training
+    from uavtl_cli.sim.core import UAVBatch
+    from uavtl_cli.sim.env import load_world
+    from uavtl_cli.training.loop import make_agent
+
+    torch.set_num_threads(1)
+    torch.set_flush_denormal(True)
+    world = load_world(args.env, "sub6", workdir=args.workdir)
+    print(f"machine: {machine()}, torch {torch.__version__} (1 thread)")
+
+    net = torch.nn.Sequential(torch.nn.Linear(2, 512), torch.nn.ReLU(), torch.nn.Linear(512, 256),
+                              torch.nn.ReLU(), torch.nn.Linear(256, 128), torch.nn.ReLU(),
+                              torch.nn.Linear(128, 128), torch.nn.ReLU(), torch.nn.Linear(128, 4))
+    opt = torch.optim.Adam(net.parameters(), foreach=True)
+    x = torch.rand(32, 2)
+    for _ in range(20):
+        opt.zero_grad()
+        net(x).pow(2).mean().backward()
+        opt.step()
+    t0 = time.perf_counter()
+    for _ in range(args.updates):
+        opt.zero_grad()
+        net(x).pow(2).mean().backward()
+        opt.step()
+    ref = (time.perf_counter() - t0) / args.updates
+    print(f"reference MLP update: {ref * 1e3:.2f} ms")
+
+    for algo in ("robust", "dueling"):
+        agent = make_agent(resolve_training({"algo": algo}), world, "cpu")
+        rng = np.random.default_rng(0)
+        batch = UAVBatch(world, 1)
+        filled = 0
+        while filled < 5000:  # real transitions from the behaviour policy
+            obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
+            agent.begin_episode(obs)
+            while not batch.done[0]:
+                a = agent.explore(obs, 0)
+                out = batch.step(np.array([a]))
+                nxt = out.observation[0].copy()
+                agent.replay.add_step(obs, a, out.cost[0], out.constraint_cost[0], out.reward[0],
+                                      nxt, bool(out.terminated[0]), bool(out.truncated[0]),
+                                      agent.episode_eps(), 0)
+                obs = nxt
+                filled += 1
+        for _ in range(20):
+            agent.learn()
+        prof = cProfile.Profile() if args.profile else None
+        if prof:
+            prof.enable()
+        t0 = time.perf_counter()
+        for _ in range(args.updates):
+            agent.learn()
+        learn = (time.perf_counter() - t0) / args.updates
+        obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
+        t0 = time.perf_counter()
+        for _ in range(args.updates):
+            agent.explore(obs, 0)
+        act = (time.perf_counter() - t0) / args.updates
+        if prof:
+            prof.disable()
+            pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+        step = learn + act
+        steps = 5000 * 60  # 5000 episodes of about 60 steps (measured on highrise runs)
+        print(f"{algo:<8} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
+              f"reference) + acting {act * 1e3:.2f} ms -> a 5000-episode run of ~{steps} steps "
+              f"needs about {steps * step / 60:.0f} min")
+    print(f"peak RSS {peak_rss_mib():.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
