@@ -43,9 +43,17 @@ def main() -> None:
     world = load_world(args.env, "sub6", workdir=args.workdir)
     print(f"machine: {machine()}, torch {torch.__version__} (1 thread)")
 
-    net = torch.nn.Sequential(torch.nn.Linear(2, 512), torch.nn.ReLU(), torch.nn.Linear(512, 256),
-                              torch.nn.ReLU(), torch.nn.Linear(256, 128), torch.nn.ReLU(),
-                              torch.nn.Linear(128, 128), torch.nn.ReLU(), torch.nn.Linear(128, 4))
+    net = torch.nn.Sequential(
+        torch.nn.Linear(2, 512),
+        torch.nn.ReLU(),
+        torch.nn.Linear(512, 256),
+        torch.nn.ReLU(),
+        torch.nn.Linear(256, 128),
+        torch.nn.ReLU(),
+        torch.nn.Linear(128, 128),
+        torch.nn.ReLU(),
+        torch.nn.Linear(128, 4),
+    )
     opt = torch.optim.Adam(net.parameters(), foreach=True)
     x = torch.rand(32, 2)
     for _ in range(20):
@@ -72,9 +80,18 @@ def main() -> None:
                 a = agent.explore(obs, 0)
                 out = batch.step(np.array([a]))
                 nxt = out.observation[0].copy()
-                agent.replay.add_step(obs, a, out.cost[0], out.constraint_cost[0], out.reward[0],
-                                      nxt, bool(out.terminated[0]), bool(out.truncated[0]),
-                                      agent.episode_eps(), 0)
+                agent.replay.add_step(
+                    obs,
+                    a,
+                    out.cost[0],
+                    out.constraint_cost[0],
+                    out.reward[0],
+                    nxt,
+                    bool(out.terminated[0]),
+                    bool(out.truncated[0]),
+                    agent.episode_eps(),
+                    0,
+                )
                 obs = nxt
                 filled += 1
         for _ in range(20):
@@ -96,9 +113,11 @@ def main() -> None:
             pstats.Stats(prof).sort_stats("tottime").print_stats(12)
         step = learn + act
         steps = 5000 * 60  # 5000 episodes of about 60 steps (measured on highrise runs)
-        print(f"{algo:<8} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
-              f"reference) + acting {act * 1e3:.2f} ms -> a 5000-episode run of ~{steps} steps "
-              f"needs about {steps * step / 60:.0f} min")
+        print(
+            f"{algo:<8} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
+            f"reference) + acting {act * 1e3:.2f} ms -> a 5000-episode run of ~{steps} steps "
+            f"needs about {steps * step / 60:.0f} min"
+        )
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 

@@ -26,8 +26,18 @@ def test_sum_tree_proportions_and_updates():
 def _episode(replay, n_steps, terminated, episode=0, cost=1.0):
     for t in range(n_steps):
         last = t == n_steps - 1
-        replay.add_step([t, 0], t % 4, cost, float(t % 2), -cost, [t + 1, 0], last and terminated,
-                        last and not terminated, eps=0.5, episode=episode)
+        replay.add_step(
+            [t, 0],
+            t % 4,
+            cost,
+            float(t % 2),
+            -cost,
+            [t + 1, 0],
+            last and terminated,
+            last and not terminated,
+            eps=0.5,
+            episode=episode,
+        )
 
 
 def test_n_step_returns_and_flush_at_termination():
@@ -52,8 +62,9 @@ def test_truncation_bootstraps():
 
 
 def test_window_priorities_and_importance_weights():
-    rb = NStepPrioritizedReplay(50, 2, n_step=3, discount=0.99, eta=0.9, alpha_p=1.0,
-                                eps_priority=0.0)
+    rb = NStepPrioritizedReplay(
+        50, 2, n_step=3, discount=0.99, eta=0.9, alpha_p=1.0, eps_priority=0.0
+    )
     _episode(rb, 4, terminated=True, episode=0)
     _episode(rb, 4, terminated=True, episode=1)
     rb.update_td(np.arange(8), np.array([1.0, 2.0, 4.0, 8.0, 1.0, 1.0, 1.0, 1.0]))

@@ -12,8 +12,15 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 def _linprog(q_c, q_l, pi_b, eps):
     a = len(q_c)
-    res = linprog(q_c, A_ub=q_l[None, :], b_ub=[eps + pi_b @ q_l], A_eq=np.ones((1, a)),
-                  b_eq=[1.0], bounds=[(0, None)] * a, method="highs")
+    res = linprog(
+        q_c,
+        A_ub=q_l[None, :],
+        b_ub=[eps + pi_b @ q_l],
+        A_eq=np.ones((1, a)),
+        b_eq=[1.0],
+        bounds=[(0, None)] * a,
+        method="highs",
+    )
     return res
 
 

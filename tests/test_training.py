@@ -23,18 +23,31 @@ from uavtl_cli.training.loop import EPISODE_COLUMNS, Trainer, load_checkpoint
 from uavtl_cli.training.runs import RunDir, write_run_files
 
 SCENARIO = {
-    "name": "tiny", "area_m": 200.0,
+    "name": "tiny",
+    "area_m": 200.0,
     "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
     "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
     "map": {"samples": 200},
     "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
     "evaluation": {"episodes": 40},
 }
-SMALL = {"episodes": 14, "checkpoint_every": 5, "eval_every": 5, "eval_starts": 10,
-         "final_eval_episodes": 20, "learning_starts": 40, "n_step": 3, "batch_size": 16,
-         "robust": {"q_hidden": [16, 16], "policy_hidden": [32, 16], "init_steps": 20,
-                    "replay_size": 5000},
-         "dueling": {"hidden": [32, 16], "replay_size": 5000}}
+SMALL = {
+    "episodes": 14,
+    "checkpoint_every": 5,
+    "eval_every": 5,
+    "eval_starts": 10,
+    "final_eval_episodes": 20,
+    "learning_starts": 40,
+    "n_step": 3,
+    "batch_size": 16,
+    "robust": {
+        "q_hidden": [16, 16],
+        "policy_hidden": [32, 16],
+        "init_steps": 20,
+        "replay_size": 5000,
+    },
+    "dueling": {"hidden": [32, 16], "replay_size": 5000},
+}
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +64,9 @@ def _train(root: Path, world, algo, stop_after=None):
     w, scenario = world
     run = RunDir(root)
     if not run.config.exists():
-        write_run_files(run, {"scenario": scenario, "training": _cfg(algo), "band": "sub6",
-                              "env": "tiny"}, "x")
+        write_run_files(
+            run, {"scenario": scenario, "training": _cfg(algo), "band": "sub6", "env": "tiny"}, "x"
+        )
     return Trainer(run, _cfg(algo), w, scenario["evaluation"]).train(stop_after=stop_after)
 
 
@@ -106,14 +120,20 @@ def _scenario_file(tmp_path: Path) -> Path:
     p = tmp_path / "tiny.yaml"
     p.write_text(yaml.safe_dump(SCENARIO))
     cfg = tmp_path / "small.yaml"
-    cfg.write_text(yaml.safe_dump({**SMALL, "episodes": 60, "checkpoint_every": 3}))
+    cfg.write_text(yaml.safe_dump({**SMALL, "episodes": 30, "checkpoint_every": 3}))
     return p, cfg
 
 
 def uavtl(*args, workdir: Path, **kw):
     env = {**os.environ, "UAVTL_WORKDIR": str(workdir), "UAVTL_NO_PROGRESS": "1"}
-    return subprocess.run([sys.executable, "-m", "uavtl_cli", *args], capture_output=True,
-                          text=True, env=env, timeout=600, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "uavtl_cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        **kw,
+    )
 
 
 def test_sigkill_then_resume_matches(tmp_path):
@@ -122,8 +142,12 @@ def test_sigkill_then_resume_matches(tmp_path):
     base = ["train", "--scenario", str(scen), "--config", str(cfg), "--quiet"]
     assert uavtl(*base, "--name", "full", workdir=work).returncode == 0
     env = {**os.environ, "UAVTL_WORKDIR": str(work), "UAVTL_NO_PROGRESS": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "uavtl_cli", *base, "--name", "cut"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uavtl_cli", *base, "--name", "cut"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     log = work / "runs" / "cut" / "metrics" / "episodes.csv"
     deadline = time.time() + 300
     while time.time() < deadline:

@@ -36,8 +36,13 @@ class Agent(Policy):
         torch.manual_seed(int(self.rng.integers(2**62)))  # layer initialisation
         algo_cfg = cfg[self.algo]
         self.replay = NStepPrioritizedReplay(
-            algo_cfg["replay_size"], self.obs_dim, cfg["n_step"], cfg["discount"],
-            eta=cfg["priority_eta"], alpha_p=cfg["priority_alpha"])
+            algo_cfg["replay_size"],
+            self.obs_dim,
+            cfg["n_step"],
+            cfg["discount"],
+            eta=cfg["priority_eta"],
+            alpha_p=cfg["priority_alpha"],
+        )
         self.episode = 0  # episodes finished
         self.global_step = 0
         self.updates = 0
@@ -57,13 +62,27 @@ class Agent(Policy):
     def explore(self, obs: np.ndarray, step: int) -> int:
         """The behaviour action at a training step."""
 
-    def observe(self, obs, action, cost, constraint, reward, next_obs, terminated, truncated) -> dict:
+    def observe(
+        self, obs, action, cost, constraint, reward, next_obs, terminated, truncated
+    ) -> dict:
         """Store the step and, when due, learn. Returns training statistics (may be empty)."""
-        self.replay.add_step(obs, action, cost, constraint, reward, next_obs, terminated,
-                             truncated, self.episode_eps(), self.episode)
+        self.replay.add_step(
+            obs,
+            action,
+            cost,
+            constraint,
+            reward,
+            next_obs,
+            terminated,
+            truncated,
+            self.episode_eps(),
+            self.episode,
+        )
         self.global_step += 1
-        if (self.replay.size >= self.cfg["learning_starts"]
-                and self.global_step % self.cfg["train_every"] == 0):
+        if (
+            self.replay.size >= self.cfg["learning_starts"]
+            and self.global_step % self.cfg["train_every"] == 0
+        ):
             self.updates += 1
             return self.learn()
         return {}
@@ -108,11 +127,17 @@ class Agent(Policy):
             "modules": {n: m.state_dict() for n, m in self.modules().items()},
             "optimizers": {n: getattr(self, n).state_dict() for n in self.optimizer_names},
             "replay": _to_tensors(self.replay.state_dict()),
-            "counters": {"episode": self.episode, "global_step": self.global_step,
-                         "updates": self.updates, **self.extra_counters()},
-            "rng": {"numpy": self.rng.bit_generator.state,
-                    "torch_gen": self.torch_gen.get_state(),
-                    "torch_global": torch.get_rng_state()},
+            "counters": {
+                "episode": self.episode,
+                "global_step": self.global_step,
+                "updates": self.updates,
+                **self.extra_counters(),
+            },
+            "rng": {
+                "numpy": self.rng.bit_generator.state,
+                "torch_gen": self.torch_gen.get_state(),
+                "torch_global": torch.get_rng_state(),
+            },
         }
 
     def extra_counters(self) -> dict:

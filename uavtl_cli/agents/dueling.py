@@ -34,8 +34,9 @@ class DuelingDDQN(Agent):
 
     def epsilon(self) -> float:
         dc = self.cfg["dueling"]
-        return linear_schedule(dc["epsilon_start"], dc["epsilon_end"], dc["epsilon_fraction"],
-                               self.progress())
+        return linear_schedule(
+            dc["epsilon_start"], dc["epsilon_end"], dc["epsilon_fraction"], self.progress()
+        )
 
     def begin_episode(self, obs: np.ndarray) -> None:
         std = self.cfg["dueling"]["param_noise_std"]

@@ -71,11 +71,30 @@ class Batch:
 class NStepPrioritizedReplay:
     """Ring buffer of n-step transitions with window-based priorities."""
 
-    FIELDS = ("obs", "action", "cost", "constraint", "reward", "next_obs", "done", "discount",
-              "eps", "episode", "td")
+    FIELDS = (
+        "obs",
+        "action",
+        "cost",
+        "constraint",
+        "reward",
+        "next_obs",
+        "done",
+        "discount",
+        "eps",
+        "episode",
+        "td",
+    )
 
-    def __init__(self, capacity: int, obs_dim: int, n_step: int, discount: float, eta: float = 0.9,
-                 alpha_p: float = 0.6, eps_priority: float = 1e-3):
+    def __init__(
+        self,
+        capacity: int,
+        obs_dim: int,
+        n_step: int,
+        discount: float,
+        eta: float = 0.9,
+        alpha_p: float = 0.6,
+        eps_priority: float = 1e-3,
+    ):
         self.capacity, self.n_step, self.gamma = capacity, n_step, discount
         self.eta, self.alpha_p, self.eps_priority = eta, alpha_p, eps_priority
         self.obs = np.zeros((capacity, obs_dim), np.float32)
@@ -96,12 +115,31 @@ class NStepPrioritizedReplay:
         self.window: list[tuple] = []
 
     # -- n-step assembly -------------------------------------------------------------------
-    def add_step(self, obs, action, cost, constraint, reward, next_obs, terminated, truncated,
-                 eps: float, episode: int) -> None:
+    def add_step(
+        self,
+        obs,
+        action,
+        cost,
+        constraint,
+        reward,
+        next_obs,
+        terminated,
+        truncated,
+        eps: float,
+        episode: int,
+    ) -> None:
         """One environment step of the current episode; emits n-step transitions."""
-        self.window.append((np.asarray(obs, np.float32), int(action), float(cost),
-                            float(constraint), float(reward), np.asarray(next_obs, np.float32),
-                            bool(terminated)))
+        self.window.append(
+            (
+                np.asarray(obs, np.float32),
+                int(action),
+                float(cost),
+                float(constraint),
+                float(reward),
+                np.asarray(next_obs, np.float32),
+                bool(terminated),
+            )
+        )
         if terminated or truncated:
             while self.window:
                 self._emit(eps, episode)
@@ -124,7 +162,12 @@ class NStepPrioritizedReplay:
     def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode) -> None:
         i = self.pos
         self.obs[i], self.action[i], self.cost[i], self.constraint[i] = obs, action, c, d
-        self.reward[i], self.next_obs[i], self.done[i], self.discount[i] = r, next_obs, done, discount
+        self.reward[i], self.next_obs[i], self.done[i], self.discount[i] = (
+            r,
+            next_obs,
+            done,
+            discount,
+        )
         self.eps[i], self.episode[i], self.td[i] = eps, episode, self.max_td
         self.tree.update(np.array([i]), np.array([self._priority(self.max_td)]))
         self.pos = (i + 1) % self.capacity
@@ -143,9 +186,19 @@ class NStepPrioritizedReplay:
         valid = self.tree.leaf(np.arange(self.size))
         p_min = valid[valid > 0].min() / total
         weight = (p_min / np.maximum(p, 1e-300)) ** beta
-        return Batch(idx, self.obs[idx], self.action[idx], self.cost[idx], self.constraint[idx],
-                     self.reward[idx], self.next_obs[idx], self.done[idx], self.discount[idx],
-                     self.eps[idx], weight)
+        return Batch(
+            idx,
+            self.obs[idx],
+            self.action[idx],
+            self.cost[idx],
+            self.constraint[idx],
+            self.reward[idx],
+            self.next_obs[idx],
+            self.done[idx],
+            self.discount[idx],
+            self.eps[idx],
+            weight,
+        )
 
     def update_td(self, idx: np.ndarray, td: np.ndarray) -> None:
         """Store new |TD errors| and refresh the window priorities they enter."""
@@ -178,8 +231,13 @@ class NStepPrioritizedReplay:
     # -- checkpointing ---------------------------------------------------------------------
     def state_dict(self) -> dict:
         state = {f: getattr(self, f)[: self.size].copy() for f in self.FIELDS}
-        state.update(pos=self.pos, size=self.size, max_td=self.max_td,
-                     tree=self.tree.tree.copy(), window=[list(w) for w in self.window])
+        state.update(
+            pos=self.pos,
+            size=self.size,
+            max_td=self.max_td,
+            tree=self.tree.tree.copy(),
+            window=[list(w) for w in self.window],
+        )
         return state
 
     def load_state_dict(self, state: dict) -> None:

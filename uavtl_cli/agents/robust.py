@@ -46,10 +46,14 @@ class RobustDDQN(Agent):
         rc = cfg["robust"]
         self.q_c = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
         self.q_d = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
-        self.policy = PolicyNetwork(self.obs_dim, self.n_actions, rc["policy_hidden"]).to(self.device)
+        self.policy = PolicyNetwork(self.obs_dim, self.n_actions, rc["policy_hidden"]).to(
+            self.device
+        )
         q_params = [*self.q_c.parameters(), *self.q_d.parameters()]
         self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], foreach=True)
-        self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], foreach=True)
+        self.policy_opt = torch.optim.Adam(
+            self.policy.parameters(), lr=rc["policy_lr"], foreach=True
+        )
         self.q_t0 = float(stopping_time_value(0, world.max_steps, cfg["discount"]))
         self.eps = 0.0
         if rc["init_steps"] > 0:
@@ -94,8 +98,8 @@ class RobustDDQN(Agent):
         dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
         out = w.move_penalty + dist / w.area_m
         t = np.arange(1, w.max_steps + 1)
-        later = (w.move_penalty + np.maximum(dist[..., None] - w.step_m * t, 0.0) / w.area_m)
-        later = later * g ** t * (t <= k[..., None])
+        later = w.move_penalty + np.maximum(dist[..., None] - w.step_m * t, 0.0) / w.area_m
+        later = later * g**t * (t <= k[..., None])
         return out + later.sum(-1)
 
     def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
@@ -139,8 +143,9 @@ class RobustDDQN(Agent):
         with torch.no_grad():
             pi_b = self.policy_target.probs(torch.cat([obs, nxt])).double()  # baseline pi_B
             # Safe policy at s': the online networks choose, the targets evaluate.
-            pi_next, _ = solve_safe_policy(self.q_c(nxt).double(), self.q_d(nxt).double(),
-                                           pi_b[n:], eps)
+            pi_next, _ = solve_safe_policy(
+                self.q_c(nxt).double(), self.q_d(nxt).double(), pi_b[n:], eps
+            )
             pi_next = pi_next.float()
             y_c = self.tensor(b.cost) + keep * (pi_next * self.q_c_target(nxt)).sum(1)
             y_d = self.tensor(b.constraint) + keep * (pi_next * self.q_d_target(nxt)).sum(1)
@@ -149,8 +154,9 @@ class RobustDDQN(Agent):
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
         q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()
         # The distillation target pi*(.|s), from the same (pre-update) Q values.
-        target_pi, _ = solve_safe_policy(q_c_all.detach().double(), q_d_all.detach().double(),
-                                         pi_b[:n], eps)
+        target_pi, _ = solve_safe_policy(
+            q_c_all.detach().double(), q_d_all.detach().double(), pi_b[:n], eps
+        )
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()

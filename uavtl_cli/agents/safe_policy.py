@@ -15,8 +15,9 @@ from __future__ import annotations
 import torch
 
 
-def solve_safe_policy(q_c: torch.Tensor, q_l: torch.Tensor, pi_b: torch.Tensor,
-                      eps: torch.Tensor | float) -> tuple[torch.Tensor, torch.Tensor]:
+def solve_safe_policy(
+    q_c: torch.Tensor, q_l: torch.Tensor, pi_b: torch.Tensor, eps: torch.Tensor | float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Batched exact solution. Shapes: q_c, q_l, pi_b (B, A); eps scalar or (B,).
 
     Returns (pi_star (B, A), feasible (B,) bool)."""
@@ -36,8 +37,11 @@ def solve_safe_policy(q_c: torch.Tensor, q_l: torch.Tensor, pi_b: torch.Tensor,
     single = torch.where(ok, q_c, inf)  # (B, A)
     # Pairs (i feasible, j infeasible): weight on j makes the constraint tight.
     qi, qj = q_l[:, :, None], q_l[:, None, :]
-    w_j = torch.where(ok[:, :, None] & ~ok[:, None, :],
-                      slack[:, :, None].clamp_min(0.0) / (qj - qi).clamp_min(1e-12), torch.zeros((), dtype=q_c.dtype))
+    w_j = torch.where(
+        ok[:, :, None] & ~ok[:, None, :],
+        slack[:, :, None].clamp_min(0.0) / (qj - qi).clamp_min(1e-12),
+        torch.zeros((), dtype=q_c.dtype),
+    )
     w_j = w_j.clamp(0.0, 1.0)
     pair_val = q_c[:, :, None] + w_j * (q_c[:, None, :] - q_c[:, :, None])
     pair_val = torch.where(ok[:, :, None] & ~ok[:, None, :], pair_val, inf)  # (B, A, A)

@@ -29,20 +29,62 @@ map_option = click.option(
 @city_options
 @band_option
 @map_option
-@click.option("--policy", "policies", multiple=True, metavar="NAME",
-              help="oracle, greedy or random; repeat for one table.")
-@click.option("--run", "runs", multiple=True, metavar="NAME",
-              help="A trained run (its own city and band); repeat for several.")
-@click.option("--episodes", type=click.IntRange(min=1), default=None,
-              help="Evaluation episodes from the fixed starts. [default: 500]")
-@click.option("--d-th", "d_th", type=click.IntRange(min=0), default=None,
-              help="Failure budget d_th. [default: the scenario's, 10]")
-@click.option("--eval-seed", type=click.IntRange(min=0), default=None,
-              help="Seed of the fixed starts. [default: the scenario's]")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), default=None,
-              help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].")
-def eval_command(env, scenario_file, seed, samples, cell_size, workdir, band, map_file, policies,
-                 runs, episodes, d_th, eval_seed, out_dir):
+@click.option(
+    "--policy",
+    "policies",
+    multiple=True,
+    metavar="NAME",
+    help="oracle, greedy or random; repeat for one table.",
+)
+@click.option(
+    "--run",
+    "runs",
+    multiple=True,
+    metavar="NAME",
+    help="A trained run (its own city and band); repeat for several.",
+)
+@click.option(
+    "--episodes",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Evaluation episodes from the fixed starts. [default: 500]",
+)
+@click.option(
+    "--d-th",
+    "d_th",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Failure budget d_th. [default: the scenario's, 10]",
+)
+@click.option(
+    "--eval-seed",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Seed of the fixed starts. [default: the scenario's]",
+)
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].",
+)
+def eval_command(
+    env,
+    scenario_file,
+    seed,
+    samples,
+    cell_size,
+    workdir,
+    band,
+    map_file,
+    policies,
+    runs,
+    episodes,
+    d_th,
+    eval_seed,
+    out_dir,
+):
     """Evaluate yardsticks and trained runs from the fixed evaluation starts; write the tables.
 
     Every policy of one city and band shares the same starts and the oracle's solution of them,
@@ -62,28 +104,67 @@ def eval_command(env, scenario_file, seed, samples, cell_size, workdir, band, ma
     from uavtl_cli.training.runs import existing_runs
 
     if policies:
-        rows = _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band,
-                                map_file, policies, episodes, d_th, eval_seed)
+        rows = _eval_yardsticks(
+            env,
+            scenario_file,
+            seed,
+            samples,
+            cell_size,
+            workdir,
+            band,
+            map_file,
+            policies,
+            episodes,
+            d_th,
+            eval_seed,
+        )
         default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
     else:
         names = list(runs) or existing_runs(Path(workdir))
         if not names:
-            rows = _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band,
-                                    map_file, YARDSTICKS, episodes, d_th, eval_seed)
+            rows = _eval_yardsticks(
+                env,
+                scenario_file,
+                seed,
+                samples,
+                cell_size,
+                workdir,
+                band,
+                map_file,
+                YARDSTICKS,
+                episodes,
+                d_th,
+                eval_seed,
+            )
             default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
         else:
             rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed)
             default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
     out = Path(out_dir) if out_dir else default_out
-    title = "evaluation" if len({(r["env"], r["band"]) for r in rows}) > 1 else (
-        f"{rows[0]['env']} / {rows[0]['band']}, d_th = {rows[0]['d_th']}")
+    title = (
+        "evaluation"
+        if len({(r["env"], r["band"]) for r in rows}) > 1
+        else (f"{rows[0]['env']} / {rows[0]['band']}, d_th = {rows[0]['d_th']}")
+    )
     paths = write_tables(rows, out, caption=f"Evaluation: {title}")
     console().print(rich_table(rows, title))
     console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
 
 
-def _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band, map_file,
-                     names, episodes, d_th, eval_seed) -> list[dict]:
+def _eval_yardsticks(
+    env,
+    scenario_file,
+    seed,
+    samples,
+    cell_size,
+    workdir,
+    band,
+    map_file,
+    names,
+    episodes,
+    d_th,
+    eval_seed,
+) -> list[dict]:
     from uavtl_cli.evaluation.evaluate import evaluate
     from uavtl_cli.policies import make_yardstick
     from uavtl_cli.sim.world import world_from_city
@@ -92,8 +173,9 @@ def _eval_yardsticks(env, scenario_file, seed, samples, cell_size, workdir, band
     city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
     world = world_from_city(city, band, d_th)
     ev = city.cfg["evaluation"]
-    return evaluate(world, chosen, episodes or ev["episodes"],
-                    ev["seed"] if eval_seed is None else eval_seed)
+    return evaluate(
+        world, chosen, episodes or ev["episodes"], ev["seed"] if eval_seed is None else eval_seed
+    )
 
 
 def _eval_runs(workdir: Path, names, episodes, d_th, eval_seed) -> list[dict]:
@@ -110,14 +192,24 @@ def _eval_runs(workdir: Path, names, episodes, d_th, eval_seed) -> list[dict]:
         if d_th is not None:
             world = replace(world, failure_budget=d_th)
         key = (world.config_sha256, world.band, world.failure_budget)
-        group = groups.setdefault(key, {"world": world, "ev": config["scenario"]["evaluation"],
-                                        "policies": [make_yardstick(y) for y in YARDSTICKS]})
+        group = groups.setdefault(
+            key,
+            {
+                "world": world,
+                "ev": config["scenario"]["evaluation"],
+                "policies": [make_yardstick(y) for y in YARDSTICKS],
+            },
+        )
         group["policies"].append(agent)
     rows: list[dict] = []
     for group in groups.values():
         ev = group["ev"]
-        rows += evaluate(group["world"], group["policies"], episodes or ev["episodes"],
-                         ev["seed"] if eval_seed is None else eval_seed)
+        rows += evaluate(
+            group["world"],
+            group["policies"],
+            episodes or ev["episodes"],
+            ev["seed"] if eval_seed is None else eval_seed,
+        )
     return rows
 
 

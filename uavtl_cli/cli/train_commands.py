@@ -22,8 +22,14 @@ def resolve_device(device: str) -> str:
 
 
 def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
-    """The run folder: a new name (run1, run2, ...), an existing one to resume, or a replaced one."""
-    from uavtl_cli.training.runs import RunDir, existing_runs, next_run_name, runs_root, validate_run_name
+    """The run folder: a new name (run1, run2, ...), one to resume, or one to replace."""
+    from uavtl_cli.training.runs import (
+        RunDir,
+        existing_runs,
+        next_run_name,
+        runs_root,
+        validate_run_name,
+    )
 
     if resume and force:
         raise BadInputError("--resume and --force exclude each other")
@@ -35,7 +41,9 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
     run = RunDir(runs_root(workdir) / name)
     if run.root.exists():
         if not resume and not force:
-            raise BadInputError(f"run '{name}' exists; use --resume to continue it or --force to replace it")
+            raise BadInputError(
+                f"run '{name}' exists; use --resume to continue it or --force to replace it"
+            )
         if force:
             shutil.rmtree(run.root)
     elif resume:
@@ -59,12 +67,21 @@ def training_config(config_file: str | None, flags: dict) -> dict:
         except yaml.YAMLError:
             raise BadInputError(f"{config_file}: malformed YAML") from None
     cfg = resolve_training(data, config_file or "training config")
-    return resolve_training({**cfg, **{k: v for k, v in flags.items() if v is not None}},
-                            "command line")
+    return resolve_training(
+        {**cfg, **{k: v for k, v in flags.items() if v is not None}}, "command line"
+    )
 
 
-def run_training(run, scenario_cfg: dict, tcfg: dict, band: str, device: str, quiet: bool,
-                 resume: bool, trainer_factory=None) -> dict | None:
+def run_training(
+    run,
+    scenario_cfg: dict,
+    tcfg: dict,
+    band: str,
+    device: str,
+    quiet: bool,
+    resume: bool,
+    trainer_factory=None,
+) -> dict | None:
     """Build or reuse the city, write the run files, train with a progress bar."""
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
@@ -76,21 +93,39 @@ def run_training(run, scenario_cfg: dict, tcfg: dict, band: str, device: str, qu
 
     workdir = run.root.parent.parent
     with progress_bar(quiet) as p:
-        city, _ = ensure_city_map(scenario_cfg, default_map_path(workdir, scenario_cfg),
-                                  ["sub6", "mmwave"], progress=band_progress(p))
+        city, _ = ensure_city_map(
+            scenario_cfg,
+            default_map_path(workdir, scenario_cfg),
+            ["sub6", "mmwave"],
+            progress=band_progress(p),
+        )
     world = world_from_city(city, band)
     config = {"env": scenario_cfg["name"], "band": band, "scenario": scenario_cfg, "training": tcfg}
     if not resume:
         write_run_files(run, config, city.config_sha256)
     factory = trainer_factory or Trainer
     trainer = factory(run, tcfg, world, scenario_cfg["evaluation"], device)
-    bar = progress_bar(quiet, (
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TextColumn("success {task.fields[success]:.2f}  failures/ep {task.fields[failures]:.1f}"
-                   "  {task.fields[rate]:.2f} ep/s"), TimeRemainingColumn()))
+    bar = progress_bar(
+        quiet,
+        (
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn(
+                "success {task.fields[success]:.2f}  failures/ep {task.fields[failures]:.1f}"
+                "  {task.fields[rate]:.2f} ep/s"
+            ),
+            TimeRemainingColumn(),
+        ),
+    )
     with bar:
-        task = bar.add_task(f"{run.name} {tcfg['algo']} {band}", total=tcfg["episodes"],
-                            success=0.0, failures=0.0, rate=0.0)
+        task = bar.add_task(
+            f"{run.name} {tcfg['algo']} {band}",
+            total=tcfg["episodes"],
+            success=0.0,
+            failures=0.0,
+            rate=0.0,
+        )
         start = {"episode": None, "wall": None}
 
         def on_episode(done: int, row: dict, moving: dict) -> None:
@@ -98,35 +133,81 @@ def run_training(run, scenario_cfg: dict, tcfg: dict, band: str, device: str, qu
                 start["episode"], start["wall"] = done - 1, row["wall_s"]
             span = row["wall_s"] - start["wall"]
             rate = (done - start["episode"]) / span if span > 0 else 0.0
-            bar.update(task, completed=done, success=moving["success"],
-                       failures=moving["failures"], rate=rate)
+            bar.update(
+                task,
+                completed=done,
+                success=moving["success"],
+                failures=moving["failures"],
+                rate=rate,
+            )
 
         return trainer.train(on_episode=on_episode)
 
 
 @click.command("train")
-@click.option("--band", type=click.Choice(["sub6", "mmwave"]), default="sub6", show_default=True,
-              help="sub6 trains a teacher; mmwave trains the scratch baseline.")
-@click.option("--algo", type=click.Choice(["robust", "dueling"]), default=None,
-              help="Algorithm. [default: robust]")
+@click.option(
+    "--band",
+    type=click.Choice(["sub6", "mmwave"]),
+    default="sub6",
+    show_default=True,
+    help="sub6 trains a teacher; mmwave trains the scratch baseline.",
+)
+@click.option(
+    "--algo",
+    type=click.Choice(["robust", "dueling"]),
+    default=None,
+    help="Algorithm. [default: robust]",
+)
 @click.option("--env", default=None, metavar="NAME", help="Shipped scenario. [default: highrise]")
-@click.option("--scenario", "scenario_file", type=click.Path(dir_okay=False), default=None,
-              help="Scenario YAML instead of --env.")
+@click.option(
+    "--scenario",
+    "scenario_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Scenario YAML instead of --env.",
+)
 @click.option("--episodes", type=click.IntRange(min=1), default=None, help="[default: 5000]")
-@click.option("--seed", type=click.IntRange(min=0), default=None, help="Training seed. [default: 0]")
+@click.option(
+    "--seed", type=click.IntRange(min=0), default=None, help="Training seed. [default: 0]"
+)
 @click.option("--name", default=None, help="Run name [default: run1, run2, ...].")
-@click.option("--d-th", "d_th", type=click.IntRange(min=0), default=None,
-              help="Failure budget d_th. [default: 10]")
-@click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None,
-              help="Training YAML (keys: docs/training.md); flags override it.")
+@click.option(
+    "--d-th",
+    "d_th",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Failure budget d_th. [default: 10]",
+)
+@click.option(
+    "--config",
+    "config_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Training YAML (keys: docs/training.md); flags override it.",
+)
 @click.option("--resume", is_flag=True, help="Continue the run --name from its checkpoint.")
 @click.option("--force", is_flag=True, help="Replace an existing run of that name.")
-@click.option("--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto",
-              show_default=True)
+@click.option(
+    "--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto", show_default=True
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @workdir_option
-def train(band, algo, env, scenario_file, episodes, seed, name, d_th, config_file, resume, force,
-          device, quiet, workdir):
+def train(
+    band,
+    algo,
+    env,
+    scenario_file,
+    episodes,
+    seed,
+    name,
+    d_th,
+    config_file,
+    resume,
+    force,
+    device,
+    quiet,
+    workdir,
+):
     """Train the Lyapunov robust DDQN (or the Dueling DDQN benchmark) on one city and band.
 
     The run folder WORKDIR/runs/NAME holds config.yaml, meta.json, metrics/episodes.csv,
@@ -145,12 +226,24 @@ def train(band, algo, env, scenario_file, episodes, seed, name, d_th, config_fil
     run = prepare_run(Path(workdir), name, resume, force)
     device = resolve_device(device)
     if resume:
-        given = {k: v for k, v in (("algo", algo), ("episodes", episodes), ("seed", seed),
-                                   ("env", env), ("scenario", scenario_file), ("d_th", d_th),
-                                   ("config", config_file)) if v is not None}
+        given = {
+            k: v
+            for k, v in (
+                ("algo", algo),
+                ("episodes", episodes),
+                ("seed", seed),
+                ("env", env),
+                ("scenario", scenario_file),
+                ("d_th", d_th),
+                ("config", config_file),
+            )
+            if v is not None
+        }
         if given:
-            raise BadInputError(f"--resume continues run '{run.name}' with its stored config; "
-                                f"drop {', '.join('--' + k.replace('_', '-') for k in given)}")
+            raise BadInputError(
+                f"--resume continues run '{run.name}' with its stored config; "
+                f"drop {', '.join('--' + k.replace('_', '-') for k in given)}"
+            )
         stored = run.read_config()
         scenario_cfg, tcfg, band = stored["scenario"], stored["training"], stored["band"]
     else:

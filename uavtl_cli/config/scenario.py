@@ -95,7 +95,9 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
     if kind == "ints":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of whole numbers")
-        return [_check_leaf(Field("int", None, "", 1), v, _item(where, i)) for i, v in enumerate(value)]
+        return [
+            _check_leaf(Field("int", None, "", 1), v, _item(where, i)) for i, v in enumerate(value)
+        ]
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of [x, y] pairs")

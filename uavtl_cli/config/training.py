@@ -14,11 +14,14 @@ from uavtl_cli.config.schema import Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
 
 TRAIN_SCHEMA: Schema = {
-    "algo": Field("str", "robust", "robust (Lyapunov) or dueling (benchmark)",
-                  choices=("robust", "dueling")),
+    "algo": Field(
+        "str", "robust", "robust (Lyapunov) or dueling (benchmark)", choices=("robust", "dueling")
+    ),
     "episodes": Field("int", 5000, "training episodes", 1, 10_000_000),
     "seed": Field("int", 0, "training seed (networks, starts, exploration, replay)", 0, 2**63 - 1),
-    "torch_threads": Field("int", 1, "torch CPU threads (1 is fastest for these small nets)", 1, 256),
+    "torch_threads": Field(
+        "int", 1, "torch CPU threads (1 is fastest for these small nets)", 1, 256
+    ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
     "batch_size": Field("int", 32, "minibatch size", 1, 65536),
@@ -33,40 +36,69 @@ TRAIN_SCHEMA: Schema = {
     "final_eval_episodes": Field("int", 500, "episodes of the final evaluation", 1),
     "robust": {
         "replay_size": Field("int", 200_000, "replay capacity", 1),
-        "q_lr": Field("float", 1e-4, "Adam learning rate of Q_C and Q_D (paper 1e-4)", 0.0,
-                      exclusive_minimum=True),
-        "policy_lr": Field("float", 1e-4, "Adam learning rate of the policy (paper 1e-6)", 0.0,
-                           exclusive_minimum=True),
+        "q_lr": Field(
+            "float",
+            1e-4,
+            "Adam learning rate of Q_C and Q_D (paper 1e-4)",
+            0.0,
+            exclusive_minimum=True,
+        ),
+        "policy_lr": Field(
+            "float",
+            1e-4,
+            "Adam learning rate of the policy (paper 1e-6)",
+            0.0,
+            exclusive_minimum=True,
+        ),
         "q_hidden": Field("ints", [64, 64, 32], "hidden widths of Q_C and Q_D"),
         "policy_hidden": Field("ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi"),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
         "q_target_every": Field("int", 25, "episodes between Q_C/Q_D target copies", 1),
-        "init_temperature_m": Field("float", 10.0, "distance-seeking init: pi ~ exp(-d(q')/T)",
-                                    0.0, exclusive_minimum=True),
+        "init_temperature_m": Field(
+            "float", 10.0, "distance-seeking init: pi ~ exp(-d(q')/T)", 0.0, exclusive_minimum=True
+        ),
         "init_steps": Field("int", 400, "supervised steps of the distance-seeking init", 0),
-        "q_prior_steps": Field("int", 0, "supervised steps fitting Q_C to the free-space cost-to-go "
-                               "of the distance-seeking path (0 = off)", 0),
-        "policy_warmup_episodes": Field("int", 0, "episodes before the first policy update "
-                                        "(Q_C and Q_D learn first)", 0),
+        "q_prior_steps": Field(
+            "int",
+            0,
+            "supervised steps fitting Q_C to the free-space cost-to-go "
+            "of the distance-seeking path (0 = off)",
+            0,
+        ),
+        "policy_warmup_episodes": Field(
+            "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
+        ),
     },
     "dueling": {
         "replay_size": Field("int", 100_000, "replay capacity", 1),
-        "lr": Field("float", 5e-4, "Adam learning rate (paper 0.01, which diverges here)", 0.0,
-                    exclusive_minimum=True),
+        "lr": Field(
+            "float",
+            5e-4,
+            "Adam learning rate (paper 0.01, which diverges here)",
+            0.0,
+            exclusive_minimum=True,
+        ),
         "hidden": Field("ints", [512, 256, 128, 128], "hidden widths; the last feeds V and A"),
         "target_every": Field("int", 10, "episodes between target copies", 1),
         "epsilon_start": Field("float", 1.0, "epsilon-greedy at the start", 0.0, 1.0),
         "epsilon_end": Field("float", 0.05, "epsilon-greedy at the end of the decay", 0.0, 1.0),
-        "epsilon_fraction": Field("float", 0.4, "share of episodes over which epsilon decays",
-                                  0.0, 1.0),
-        "param_noise_std": Field("float", 0.0, "Gaussian parameter noise std for acting (0 = off; "
-                                 "the paper uses 0.1 at mmWave)", 0.0),
+        "epsilon_fraction": Field(
+            "float", 0.4, "share of episodes over which epsilon decays", 0.0, 1.0
+        ),
+        "param_noise_std": Field(
+            "float",
+            0.0,
+            "Gaussian parameter noise std for acting (0 = off; the paper uses 0.1 at mmWave)",
+            0.0,
+        ),
         "loss": Field("str", "huber", "huber or mse", choices=("huber", "mse")),
     },
 }
 
 
-def resolve_training(data: dict[str, Any] | None, source: str = "training config") -> dict[str, Any]:
+def resolve_training(
+    data: dict[str, Any] | None, source: str = "training config"
+) -> dict[str, Any]:
     """Training defaults overlaid with ``data`` (validated like a scenario)."""
     cfg = defaults(TRAIN_SCHEMA)
     if data:

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uavtl_cli.plotting.save import save_figure
-
 import numpy as np
 
 from uavtl_cli.maps.builder import CityMap
+from uavtl_cli.plotting.save import save_figure
 
 
 def _draw_sites(ax, city: CityMap) -> None:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uavtl_cli.plotting.save import save_figure
-
 import numpy as np
+
+from uavtl_cli.plotting.save import save_figure
 
 
 def plot_paths_png(

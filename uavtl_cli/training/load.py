@@ -13,7 +13,9 @@ def find_run(workdir: Path, name: str) -> RunDir:
     run = RunDir(runs_root(workdir) / name)
     if not run.config.is_file():
         runs = existing_runs(workdir)
-        raise BadInputError(f"no run '{name}' in {runs_root(workdir)} (runs: {', '.join(runs) or 'none'})")
+        raise BadInputError(
+            f"no run '{name}' in {runs_root(workdir)} (runs: {', '.join(runs) or 'none'})"
+        )
     return run
 
 

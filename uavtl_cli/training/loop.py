@@ -30,10 +30,29 @@ from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import World, sample_starts
 from uavtl_cli.training.runs import RunDir
 
-EPISODE_COLUMNS = ["episode", "steps", "return", "cost", "failures", "success", "violation",
-                   "teacher_share", "eps", "wall_s"]
-EVAL_COLUMNS = ["episode", "success_rate", "normalized_success", "oracle_success_rate",
-                "mean_steps", "mean_failures", "violation_rate", "timeout_rate", "wall_s"]
+EPISODE_COLUMNS = [
+    "episode",
+    "steps",
+    "return",
+    "cost",
+    "failures",
+    "success",
+    "violation",
+    "teacher_share",
+    "eps",
+    "wall_s",
+]
+EVAL_COLUMNS = [
+    "episode",
+    "success_rate",
+    "normalized_success",
+    "oracle_success_rate",
+    "mean_steps",
+    "mean_failures",
+    "violation_rate",
+    "timeout_rate",
+    "wall_s",
+]
 CHECKPOINT_FORMAT = 1
 
 
@@ -64,7 +83,9 @@ def load_checkpoint(path: Path) -> dict:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - torch raises many kinds for a bad file
-        raise BadInputError(f"{path}: damaged or unreadable checkpoint ({type(exc).__name__})") from None
+        raise BadInputError(
+            f"{path}: damaged or unreadable checkpoint ({type(exc).__name__})"
+        ) from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise BadInputError(f"{path}: not a uavtl checkpoint (format {CHECKPOINT_FORMAT})")
     return state
@@ -118,7 +139,9 @@ class Trainer:
         self.starts_rng = rng_for(tcfg["seed"], "train.starts")
         self.wall_s = 0.0
         ev = self.eval_settings()
-        self.eval_starts = evaluation_starts(world, ev["episodes"], ev["seed"])[: tcfg["eval_starts"]]
+        self.eval_starts = evaluation_starts(world, ev["episodes"], ev["seed"])[
+            : tcfg["eval_starts"]
+        ]
         self.eval_oracle = oracle_steps(world, self.eval_starts)
 
     def eval_settings(self) -> dict:
@@ -126,9 +149,12 @@ class Trainer:
 
     # -- checkpointing ---------------------------------------------------------------------
     def state(self) -> dict:
-        return {"format": CHECKPOINT_FORMAT, "agent": self.agent.state_dict(),
-                "loop": {"starts_rng": self.starts_rng.bit_generator.state, "wall_s": self.wall_s},
-                "extra": self.extra_state()}
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "agent": self.agent.state_dict(),
+            "loop": {"starts_rng": self.starts_rng.bit_generator.state, "wall_s": self.wall_s},
+            "extra": self.extra_state(),
+        }
 
     def extra_state(self) -> dict:
         return {}
@@ -153,17 +179,34 @@ class Trainer:
     # -- evaluation ------------------------------------------------------------------------
     def periodic_eval(self, episode: int) -> dict:
         eps = rollout(self.agent, self.world, self.eval_starts, self.eval_settings()["seed"])
-        row = evaluation_row(self.agent.algo, self.run.name, self.world.env, self.world.band,
-                             self.world.failure_budget, eps, self.eval_oracle)
-        return {"episode": episode, **{k: row[k] if row[k] is not None else float("nan")
-                                       for k in EVAL_COLUMNS[1:-1]}, "wall_s": self.wall_s}
+        row = evaluation_row(
+            self.agent.algo,
+            self.run.name,
+            self.world.env,
+            self.world.band,
+            self.world.failure_budget,
+            eps,
+            self.eval_oracle,
+        )
+        return {
+            "episode": episode,
+            **{k: row[k] if row[k] is not None else float("nan") for k in EVAL_COLUMNS[1:-1]},
+            "wall_s": self.wall_s,
+        }
 
     def final_eval(self) -> dict:
         ev = self.eval_settings()
         starts = evaluation_starts(self.world, self.cfg["final_eval_episodes"], ev["seed"])
         eps = rollout(self.agent, self.world, starts, ev["seed"])
-        row = evaluation_row(self.agent.algo, self.run.name, self.world.env, self.world.band,
-                             self.world.failure_budget, eps, oracle_steps(self.world, starts))
+        row = evaluation_row(
+            self.agent.algo,
+            self.run.name,
+            self.world.env,
+            self.world.band,
+            self.world.failure_budget,
+            eps,
+            oracle_steps(self.world, starts),
+        )
         atomic_write_text(self.run.final_eval, json.dumps({"rows": [row]}, indent=2) + "\n")
         return row
 
@@ -187,20 +230,37 @@ class Trainer:
             teacher += int(by_teacher)
             out = batch.step(np.array([action]))
             nxt = out.observation[0].copy()
-            self.agent.observe(obs, action, out.cost[0], out.constraint_cost[0], out.reward[0],
-                               nxt, bool(out.terminated[0]), bool(out.truncated[0]))
+            self.agent.observe(
+                obs,
+                action,
+                out.cost[0],
+                out.constraint_cost[0],
+                out.reward[0],
+                nxt,
+                bool(out.terminated[0]),
+                bool(out.truncated[0]),
+            )
             ret += float(out.reward[0])
             cost += float(out.cost[0])
             obs = nxt
             step += 1
-        return {"steps": int(batch.steps[0]), "return": ret, "cost": cost,
-                "failures": int(batch.failures[0]), "success": bool(batch.success[0]),
-                "violation": bool(batch.failures[0] > self.world.failure_budget),
-                "teacher_share": teacher / max(step, 1), "eps": self.agent.episode_eps()}
+        return {
+            "steps": int(batch.steps[0]),
+            "return": ret,
+            "cost": cost,
+            "failures": int(batch.failures[0]),
+            "success": bool(batch.success[0]),
+            "violation": bool(batch.failures[0] > self.world.failure_budget),
+            "teacher_share": teacher / max(step, 1),
+            "eps": self.agent.episode_eps(),
+        }
 
     # -- the run ---------------------------------------------------------------------------
-    def train(self, on_episode: Callable[[int, dict, dict], None] | None = None,
-              stop_after: int | None = None) -> dict | None:
+    def train(
+        self,
+        on_episode: Callable[[int, dict, dict], None] | None = None,
+        stop_after: int | None = None,
+    ) -> dict | None:
         """Train to ``cfg['episodes']`` (or stop after ``stop_after`` episodes, for tests).
         Returns the final evaluation row when training completes."""
         done = self.restore()
@@ -230,9 +290,14 @@ class Trainer:
                 if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
                     save_checkpoint(self.run.checkpoint, self.state())
                 if on_episode is not None:
-                    on_episode(finished, row, {
-                        "success": float(np.mean([s["success"] for s in recent])),
-                        "failures": float(np.mean([s["failures"] for s in recent]))})
+                    on_episode(
+                        finished,
+                        row,
+                        {
+                            "success": float(np.mean([s["success"] for s in recent])),
+                            "failures": float(np.mean([s["failures"] for s in recent])),
+                        },
+                    )
                 t_last = time.perf_counter()
         finally:
             episodes.close()

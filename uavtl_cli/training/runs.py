@@ -23,7 +23,8 @@ def validate_run_name(name: str) -> str:
     """Letters, digits, '.', '_' and '-' only; not '.' or '..' (a run name is a folder name)."""
     if not _NAME.match(name) or name in (".", "..") or len(name) > 100:
         raise BadInputError(
-            f"invalid run name '{name}': use letters, digits, '.', '_' and '-' only")
+            f"invalid run name '{name}': use letters, digits, '.', '_' and '-' only"
+        )
     return name
 
 
@@ -97,8 +98,14 @@ def versions() -> dict:
     import numpy
     import torch
 
-    return {"uavtl": __version__, "python": platform.python_version(), "torch": torch.__version__,
-            "numpy": numpy.__version__, "numba": numba.__version__, "platform": platform.platform()}
+    return {
+        "uavtl": __version__,
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "numpy": numpy.__version__,
+        "numba": numba.__version__,
+        "platform": platform.platform(),
+    }
 
 
 def write_run_files(run: RunDir, config: dict, city_hash: str) -> None:
@@ -106,8 +113,12 @@ def write_run_files(run: RunDir, config: dict, city_hash: str) -> None:
     (run.root / "metrics").mkdir(parents=True, exist_ok=True)
     (run.root / "checkpoints").mkdir(parents=True, exist_ok=True)
     atomic_write_text(run.config, yaml.safe_dump(config, sort_keys=False, default_flow_style=None))
-    meta = {"run": run.name, "command": " ".join(["uavtl", *sys.argv[1:]]),
-            "seed": config["training"]["seed"], "city_config_sha256": city_hash,
-            "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "versions": versions()}
+    meta = {
+        "run": run.name,
+        "command": " ".join(["uavtl", *sys.argv[1:]]),
+        "seed": config["training"]["seed"],
+        "city_config_sha256": city_hash,
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "versions": versions(),
+    }
     atomic_write_text(run.meta, json.dumps(meta, indent=2) + "\n")
