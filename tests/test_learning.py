@@ -68,7 +68,7 @@ def test_agents_end_well_above_random(baselines, trained, algo):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 4 open: after 150 episodes the robust agent still "
-    "breaks the budget in ~19 % of the evaluation episodes (greedy: 50 %)",
+    "breaks the budget in ~22 % of the evaluation episodes (greedy: 50 %)",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines

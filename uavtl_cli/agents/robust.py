@@ -102,6 +102,17 @@ class RobustDDQN(Agent):
         later = later * g**t * (t <= k[..., None])
         return out + later.sum(-1)
 
+    def cost_q(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
+        """Q_C(s, .): the network, plus the free-space cost-to-go when ``q_c_residual`` (the
+        network then learns only the correction that the failure regions and detours cause)."""
+        net = self.q_c_target if target else self.q_c
+        q = net(obs)
+        if self.cfg["robust"]["q_c_residual"]:
+            prior = self.free_space_cost(obs.detach().cpu().numpy().astype(np.float64)
+                                         * self.world.area_m)
+            q = q + torch.as_tensor(prior, dtype=q.dtype, device=q.device)
+        return q
+
     def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
         opt = torch.optim.Adam(self.q_c.parameters(), lr=1e-3)
         area = self.world.area_m
@@ -119,7 +130,10 @@ class RobustDDQN(Agent):
             s0 = self.tensor(obs[None])
             pi_b = self.policy_target.probs(s0)
             d0 = (pi_b * self.q_d(s0)).sum().item()
-        self.eps = (self.world.failure_budget - d0) / self.q_t0
+        # The CMDP bounds the expected discounted failures; a margin (budget_scale < 1) makes
+        # the hard per-episode budget hold in most episodes, not only on average.
+        budget = self.cfg["robust"]["budget_scale"] * self.world.failure_budget
+        self.eps = (budget - d0) / self.q_t0
 
     def episode_eps(self) -> float:
         return self.eps
@@ -144,12 +158,12 @@ class RobustDDQN(Agent):
             pi_b = self.policy_target.probs(torch.cat([obs, nxt])).double()  # baseline pi_B
             # Safe policy at s': the online networks choose, the targets evaluate.
             pi_next, _ = solve_safe_policy(
-                self.q_c(nxt).double(), self.q_d(nxt).double(), pi_b[n:], eps
+                self.cost_q(nxt).double(), self.q_d(nxt).double(), pi_b[n:], eps
             )
             pi_next = pi_next.float()
-            y_c = self.tensor(b.cost) + keep * (pi_next * self.q_c_target(nxt)).sum(1)
+            y_c = self.tensor(b.cost) + keep * (pi_next * self.cost_q(nxt, target=True)).sum(1)
             y_d = self.tensor(b.constraint) + keep * (pi_next * self.q_d_target(nxt)).sum(1)
-        q_c_all, q_d_all = self.q_c(obs), self.q_d(obs)
+        q_c_all, q_d_all = self.cost_q(obs), self.q_d(obs)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
         q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()

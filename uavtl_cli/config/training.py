@@ -65,6 +65,13 @@ TRAIN_SCHEMA: Schema = {
             "of the distance-seeking path (0 = off)",
             0,
         ),
+        "budget_scale": Field(
+            "float", 1.0, "the constraint bounds budget_scale x d_th expected (discounted) failures",
+            0.0, 1.0,
+        ),
+        "q_c_residual": Field(
+            "bool", True, "Q_C = network + free-space cost-to-go (the network learns the rest)"
+        ),
         "policy_warmup_episodes": Field(
             "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
         ),
