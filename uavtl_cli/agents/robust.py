@@ -108,8 +108,9 @@ class RobustDDQN(Agent):
         net = self.q_c_target if target else self.q_c
         q = net(obs)
         if self.cfg["robust"]["q_c_residual"]:
-            prior = self.free_space_cost(obs.detach().cpu().numpy().astype(np.float64)
-                                         * self.world.area_m)
+            prior = self.free_space_cost(
+                obs.detach().cpu().numpy().astype(np.float64) * self.world.area_m
+            )
             q = q + torch.as_tensor(prior, dtype=q.dtype, device=q.device)
         return q
 

@@ -66,8 +66,11 @@ TRAIN_SCHEMA: Schema = {
             0,
         ),
         "budget_scale": Field(
-            "float", 1.0, "the constraint bounds budget_scale x d_th expected (discounted) failures",
-            0.0, 1.0,
+            "float",
+            1.0,
+            "the constraint bounds budget_scale x d_th expected failures",
+            0.0,
+            1.0,
         ),
         "q_c_residual": Field(
             "bool", True, "Q_C = network + free-space cost-to-go (the network learns the rest)"
