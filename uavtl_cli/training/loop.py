@@ -177,17 +177,16 @@ class Trainer:
         return done
 
     # -- evaluation ------------------------------------------------------------------------
-    def periodic_eval(self, episode: int) -> dict:
-        eps = rollout(self.agent, self.world, self.eval_starts, self.eval_settings()["seed"])
-        row = evaluation_row(
-            self.agent.algo,
-            self.run.name,
-            self.world.env,
-            self.world.band,
-            self.world.failure_budget,
-            eps,
-            self.eval_oracle,
+    def evaluate(self, starts: np.ndarray, oracle: np.ndarray) -> dict:
+        """Greedy rollouts of the agent from ``starts``: one evaluation ROW."""
+        eps = rollout(self.agent, self.world, starts, self.eval_settings()["seed"])
+        w = self.world
+        return evaluation_row(
+            self.agent.algo, self.run.name, w.env, w.band, w.failure_budget, eps, oracle
         )
+
+    def periodic_eval(self, episode: int) -> dict:
+        row = self.evaluate(self.eval_starts, self.eval_oracle)
         return {
             "episode": episode,
             **{k: row[k] if row[k] is not None else float("nan") for k in EVAL_COLUMNS[1:-1]},
@@ -197,16 +196,7 @@ class Trainer:
     def final_eval(self) -> dict:
         ev = self.eval_settings()
         starts = evaluation_starts(self.world, self.cfg["final_eval_episodes"], ev["seed"])
-        eps = rollout(self.agent, self.world, starts, ev["seed"])
-        row = evaluation_row(
-            self.agent.algo,
-            self.run.name,
-            self.world.env,
-            self.world.band,
-            self.world.failure_budget,
-            eps,
-            oracle_steps(self.world, starts),
-        )
+        row = self.evaluate(starts, oracle_steps(self.world, starts))
         atomic_write_text(self.run.final_eval, json.dumps({"rows": [row]}, indent=2) + "\n")
         return row
 
