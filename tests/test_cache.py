@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 import uavtl_cli
+from tests.cli_helpers import URBAN_SITES
 from uavtl_cli.config.scenario import config_hash, load_scenario, resolve, with_overrides
 from uavtl_cli.config.schema import SCHEMA
 from uavtl_cli.errors import BadInputError, CacheError, UavtlError
@@ -103,15 +104,6 @@ SMALL_YAML = scenario_yaml("small", 200, 200)  # the same map config as SMALL
 # The shipped urban layout (7 sites), J = 2000 without adaptive stopping: about 15 s on 2 cores
 # (a few on a big machine) in ~20 kernel calls of under a second each, so a SIGINT is answered
 # quickly. Always killed long before it finishes.
-URBAN_SITES = [
-    [500, 500],
-    [846.4, 700],
-    [500, 900],
-    [153.6, 700],
-    [153.6, 300],
-    [500, 100],
-    [846.4, 300],
-]
 SLOW_YAML = scenario_yaml("slow", 1000, 2000, adaptive=False, sites=URBAN_SITES)
 
 

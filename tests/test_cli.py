@@ -19,6 +19,7 @@ import yaml
 from click.testing import CliRunner
 
 import uavtl_cli
+from tests.cli_helpers import URBAN_SITES
 from uavtl_cli.cli.main import cli
 from uavtl_cli.config.scenario import load_scenario
 from uavtl_cli.config.schema import SCHEMA
@@ -26,17 +27,8 @@ from uavtl_cli.maps.builder import BANDS
 from uavtl_cli.maps.cache import read_city_map
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-URBAN_SITES = [
-    [500, 500],
-    [846.4, 700],
-    [500, 900],
-    [153.6, 700],
-    [153.6, 300],
-    [500, 100],
-    [846.4, 300],
-]
 # As root, os.access() says every folder is writable, so only the OS call itself can fail; the
-# xfails below are about that case (as another user the early check catches these paths).
+# tests below cover that case (as another user the early check catches these paths).
 AS_ROOT = os.geteuid() == 0
 
 

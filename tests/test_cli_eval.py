@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from tests.cli_helpers import run_uavtl
 
 SCENARIO = """
 name: tiny
@@ -22,14 +21,7 @@ evaluation: {episodes: 60}
 
 
 def uavtl(*args, workdir: Path):
-    env = {**os.environ, "UAVTL_WORKDIR": str(workdir), "UAVTL_NO_PROGRESS": "1"}
-    return subprocess.run(
-        [sys.executable, "-m", "uavtl_cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
+    return run_uavtl(*args, workdir=workdir, timeout=300)
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -15,6 +14,7 @@ import pytest
 import torch
 import yaml
 
+from tests.cli_helpers import cli_env, run_uavtl
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.maps.builder import build_city_map
@@ -124,16 +124,8 @@ def _scenario_file(tmp_path: Path) -> Path:
     return p, cfg
 
 
-def uavtl(*args, workdir: Path, **kw):
-    env = {**os.environ, "UAVTL_WORKDIR": str(workdir), "UAVTL_NO_PROGRESS": "1"}
-    return subprocess.run(
-        [sys.executable, "-m", "uavtl_cli", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-        **kw,
-    )
+def uavtl(*args, workdir: Path):
+    return run_uavtl(*args, workdir=workdir)
 
 
 def test_sigkill_then_resume_matches(tmp_path):
@@ -141,10 +133,9 @@ def test_sigkill_then_resume_matches(tmp_path):
     work = tmp_path / "w"
     base = ["train", "--scenario", str(scen), "--config", str(cfg), "--quiet"]
     assert uavtl(*base, "--name", "full", workdir=work).returncode == 0
-    env = {**os.environ, "UAVTL_WORKDIR": str(work), "UAVTL_NO_PROGRESS": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "uavtl_cli", *base, "--name", "cut"],
-        env=env,
+        env=cli_env(work),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
