@@ -17,6 +17,7 @@ from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
+import numba
 import numpy as np
 import torch
 
@@ -133,6 +134,10 @@ class Trainer:
         self.run, self.cfg, self.world, self.device = run, tcfg, world, device
         self.eval_cfg = eval_cfg  # the scenario's evaluation section: fixed-start seed
         torch.set_num_threads(tcfg["torch_threads"])
+        # One run is one process: Numba's parallel regions (the oracle) run on this thread, so no
+        # idle worker pool spins against the other runs of a sweep (that made two concurrent
+        # runs 20x slower: 145 ms instead of 7.5 ms per step, docs/performance.md).
+        numba.set_num_threads(1)
         # Adam's second moments decay into denormal floats, which run ~10x slower on x86.
         torch.set_flush_denormal(True)
         self.agent = make_agent(tcfg, world, device)
