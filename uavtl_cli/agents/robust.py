@@ -102,17 +102,18 @@ class RobustDDQN(Agent):
         later = later * g**t * (t <= k[..., None])
         return out + later.sum(-1)
 
-    def cost_q(self, obs: torch.Tensor, target: bool = False) -> torch.Tensor:
-        """Q_C(s, .): the network, plus the free-space cost-to-go when ``q_c_residual`` (the
-        network then learns only the correction that the failure regions and detours cause)."""
+    def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
+        """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""
+        if not self.cfg["robust"]["q_c_residual"]:
+            return 0.0
+        pos = obs.detach().cpu().numpy().astype(np.float64) * self.world.area_m
+        return torch.as_tensor(self.free_space_cost(pos), dtype=obs.dtype, device=obs.device)
+
+    def cost_q(self, obs: torch.Tensor, target: bool = False, prior=None) -> torch.Tensor:
+        """Q_C(s, .): the network plus ``cost_prior`` (the network then learns only the
+        correction that the failure regions and detours cause). Pass ``prior`` to reuse it."""
         net = self.q_c_target if target else self.q_c
-        q = net(obs)
-        if self.cfg["robust"]["q_c_residual"]:
-            prior = self.free_space_cost(
-                obs.detach().cpu().numpy().astype(np.float64) * self.world.area_m
-            )
-            q = q + torch.as_tensor(prior, dtype=q.dtype, device=q.device)
-        return q
+        return net(obs) + (self.cost_prior(obs) if prior is None else prior)
 
     def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
         opt = torch.optim.Adam(self.q_c.parameters(), lr=1e-3)
@@ -157,12 +158,14 @@ class RobustDDQN(Agent):
         n = obs.shape[0]
         with torch.no_grad():
             pi_b = self.policy_target.probs(torch.cat([obs, nxt])).double()  # baseline pi_B
+            prior_next = self.cost_prior(nxt)  # shared by the online and the target Q_C
             # Safe policy at s': the online networks choose, the targets evaluate.
             pi_next, _ = solve_safe_policy(
-                self.cost_q(nxt).double(), self.q_d(nxt).double(), pi_b[n:], eps
+                self.cost_q(nxt, prior=prior_next).double(), self.q_d(nxt).double(), pi_b[n:], eps
             )
             pi_next = pi_next.float()
-            y_c = self.tensor(b.cost) + keep * (pi_next * self.cost_q(nxt, target=True)).sum(1)
+            q_c_next = self.cost_q(nxt, target=True, prior=prior_next)
+            y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next).sum(1)
             y_d = self.tensor(b.constraint) + keep * (pi_next * self.q_d_target(nxt)).sum(1)
         q_c_all, q_d_all = self.cost_q(obs), self.q_d(obs)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]

@@ -103,7 +103,11 @@ def eval_command(
     from uavtl_cli.policies import YARDSTICKS
     from uavtl_cli.training.runs import existing_runs
 
-    if policies:
+    names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
+    if names:
+        rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed)
+        default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
+    else:  # yardsticks: the named ones, or all three when there is nothing else to evaluate
         rows = _eval_yardsticks(
             env,
             scenario_file,
@@ -113,33 +117,12 @@ def eval_command(
             workdir,
             band,
             map_file,
-            policies,
+            policies or YARDSTICKS,
             episodes,
             d_th,
             eval_seed,
         )
         default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
-    else:
-        names = list(runs) or existing_runs(Path(workdir))
-        if not names:
-            rows = _eval_yardsticks(
-                env,
-                scenario_file,
-                seed,
-                samples,
-                cell_size,
-                workdir,
-                band,
-                map_file,
-                YARDSTICKS,
-                episodes,
-                d_th,
-                eval_seed,
-            )
-            default_out = Path(workdir) / "eval" / f"{rows[0]['env']}-{rows[0]['band']}"
-        else:
-            rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed)
-            default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
     out = Path(out_dir) if out_dir else default_out
     title = (
         "evaluation"
