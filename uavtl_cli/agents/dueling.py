@@ -27,7 +27,9 @@ class DuelingDDQN(Agent):
     def __init__(self, cfg: dict, world, device: str = "cpu"):
         super().__init__(cfg, world, device)
         dc = cfg["dueling"]
-        self.q = DuelingQNetwork(self.obs_dim, self.n_actions, dc["hidden"]).to(self.device)
+        self.q = DuelingQNetwork(
+            self.obs_dim, self.n_actions, dc["hidden"], cfg["position_octaves"]
+        ).to(self.device)
         self.q_target = copy.deepcopy(self.q)
         self.opt = torch.optim.Adam(self.q.parameters(), lr=dc["lr"], foreach=True)
         self.actor = self.q

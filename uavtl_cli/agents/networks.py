@@ -19,33 +19,54 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-def _centre(obs: torch.Tensor) -> torch.Tensor:
-    """Observations in [0, 1] -> [-1, 1], a better-conditioned input for ReLU layers."""
-    return 2.0 * obs - 1.0
+class PositionEncoding(nn.Module):
+    """Observations in [0, 1] -> [-1, 1] and, with ``octaves`` > 0, the fixed Fourier features
+    sin(2^k pi x), cos(2^k pi x) for k < octaves (Tancik et al. 2020).
+
+    Why: a ReLU MLP on two raw coordinates is biased towards smooth functions (spectral bias) and
+    needs thousands of episodes to carve the sharp edges of the outage regions into Q; the
+    features make those edges a few units away. They carry no map knowledge: a fixed function of
+    the position only, with no parameters, so weight transfer is unchanged."""
+
+    def __init__(self, obs_dim: int, octaves: int = 0):
+        super().__init__()
+        self.octaves = octaves
+        freqs = torch.pi * 2.0 ** torch.arange(octaves, dtype=torch.float32)
+        self.register_buffer("freqs", freqs, persistent=False)
+        self.out_dim = obs_dim * (1 + 2 * octaves)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = 2.0 * obs - 1.0
+        if self.octaves == 0:
+            return x
+        angles = (x[..., None] * self.freqs).flatten(-2)
+        return torch.cat([x, torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
 class QNetwork(nn.Module):
     """Q(s, .) for every action: Q_C and Q_D of the robust agent (64-64-32 -> A)."""
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int]):
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int], octaves: int = 0):
         super().__init__()
-        self.net = mlp(obs_dim, hidden, n_actions)
+        self.encode = PositionEncoding(obs_dim, octaves)
+        self.net = mlp(self.encode.out_dim, hidden, n_actions)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(_centre(obs))
+        return self.net(self.encode(obs))
 
 
 class DuelingQNetwork(nn.Module):
     """Q = V + A - mean_a A, the mean taken per sample over actions (not over the batch)."""
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int]):
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int], octaves: int = 0):
         super().__init__()
-        self.trunk = mlp(obs_dim, hidden[:-1], hidden[-1])
+        self.encode = PositionEncoding(obs_dim, octaves)
+        self.trunk = mlp(self.encode.out_dim, hidden[:-1], hidden[-1])
         self.value = nn.Linear(hidden[-1], 1)
         self.advantage = nn.Linear(hidden[-1], n_actions)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        h = torch.relu(self.trunk(_centre(obs)))
+        h = torch.relu(self.trunk(self.encode(obs)))
         adv = self.advantage(h)
         return self.value(h) + adv - adv.mean(dim=1, keepdim=True)
 
@@ -53,12 +74,13 @@ class DuelingQNetwork(nn.Module):
 class PolicyNetwork(nn.Module):
     """pi(.|s) as logits (softmax outside): 512-256-128-128-64-64-32 -> A."""
 
-    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int]):
+    def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int], octaves: int = 0):
         super().__init__()
-        self.net = mlp(obs_dim, hidden, n_actions)
+        self.encode = PositionEncoding(obs_dim, octaves)
+        self.net = mlp(self.encode.out_dim, hidden, n_actions)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(_centre(obs))
+        return self.net(self.encode(obs))
 
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.forward(obs), dim=-1)

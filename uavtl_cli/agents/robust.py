@@ -44,9 +44,10 @@ class RobustDDQN(Agent):
     def __init__(self, cfg: dict, world, device: str = "cpu"):
         super().__init__(cfg, world, device)
         rc = cfg["robust"]
-        self.q_c = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
-        self.q_d = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"]).to(self.device)
-        self.policy = PolicyNetwork(self.obs_dim, self.n_actions, rc["policy_hidden"]).to(
+        octaves = cfg["position_octaves"]
+        self.q_c = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(self.device)
+        self.q_d = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(self.device)
+        self.policy = PolicyNetwork(self.obs_dim, self.n_actions, rc["policy_hidden"], octaves).to(
             self.device
         )
         q_params = [*self.q_c.parameters(), *self.q_d.parameters()]

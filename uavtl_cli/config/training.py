@@ -22,6 +22,13 @@ TRAIN_SCHEMA: Schema = {
     "torch_threads": Field(
         "int", 1, "torch CPU threads (1 is fastest for these small nets)", 1, 256
     ),
+    "position_octaves": Field(
+        "int",
+        0,
+        "Fourier position features sin/cos(2^k pi x), k < octaves, for every network (0 = raw)",
+        0,
+        12,
+    ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
     "batch_size": Field("int", 32, "minibatch size", 1, 65536),

@@ -1,0 +1,1 @@
+"""Figures and tables regenerated from finished run folders (``uavtl report``)."""

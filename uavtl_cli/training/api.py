@@ -1,0 +1,142 @@
+"""Library entry points for training runs: prepare a run folder, resolve a training config,
+train with a progress bar. The ``train`` command, ``transfer`` and ``reproduce`` all call these."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from uavtl_cli.errors import BadInputError
+
+
+def resolve_device(device: str) -> str:
+    import torch
+
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise BadInputError("--device cuda: no CUDA device is available")
+    return device
+
+
+def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
+    """The run folder: a new name (run1, run2, ...), one to resume, or one to replace."""
+    from uavtl_cli.training.runs import (
+        RunDir,
+        existing_runs,
+        next_run_name,
+        runs_root,
+        validate_run_name,
+    )
+
+    if resume and force:
+        raise BadInputError("--resume and --force exclude each other")
+    if name is None:
+        if resume:
+            raise BadInputError("--resume needs --name NAME of the run to continue")
+        name = next_run_name(workdir)
+    validate_run_name(name)
+    run = RunDir(runs_root(workdir) / name)
+    if run.root.exists():
+        if not resume and not force:
+            raise BadInputError(
+                f"run '{name}' exists; use --resume to continue it or --force to replace it"
+            )
+        if force:
+            shutil.rmtree(run.root)
+    elif resume:
+        runs = existing_runs(workdir)
+        raise BadInputError(f"no run '{name}' to resume (runs: {', '.join(runs) or 'none'})")
+    return run
+
+
+def training_config(config_file: str | None, flags: dict) -> dict:
+    """Defaults <- --config YAML <- flags (validated)."""
+    import yaml
+
+    from uavtl_cli.config.training import resolve_training
+
+    data: dict = {}
+    if config_file:
+        try:
+            data = yaml.safe_load(Path(config_file).read_text(encoding="utf-8")) or {}
+        except OSError as exc:
+            raise BadInputError(f"{config_file}: cannot read ({exc.strerror})") from None
+        except yaml.YAMLError:
+            raise BadInputError(f"{config_file}: malformed YAML") from None
+    cfg = resolve_training(data, config_file or "training config")
+    return resolve_training(
+        {**cfg, **{k: v for k, v in flags.items() if v is not None}}, "command line"
+    )
+
+
+def run_training(
+    run,
+    scenario_cfg: dict,
+    tcfg: dict,
+    band: str,
+    device: str,
+    quiet: bool,
+    resume: bool,
+    trainer_factory=None,
+) -> dict | None:
+    """Build or reuse the city, write the run files, train with a progress bar."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+    from uavtl_cli.maps.cache import default_map_path, ensure_city_map
+    from uavtl_cli.progress import band_progress, progress_bar
+    from uavtl_cli.sim.world import world_from_city
+    from uavtl_cli.training.loop import Trainer
+    from uavtl_cli.training.runs import write_run_files
+
+    workdir = run.root.parent.parent
+    with progress_bar(quiet) as p:
+        city, _ = ensure_city_map(
+            scenario_cfg,
+            default_map_path(workdir, scenario_cfg),
+            ["sub6", "mmwave"],
+            progress=band_progress(p),
+        )
+    world = world_from_city(city, band)
+    config = {"env": scenario_cfg["name"], "band": band, "scenario": scenario_cfg, "training": tcfg}
+    if not resume:
+        write_run_files(run, config, city.config_sha256)
+    factory = trainer_factory or Trainer
+    trainer = factory(run, tcfg, world, scenario_cfg["evaluation"], device)
+    bar = progress_bar(
+        quiet,
+        (
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn(
+                "success {task.fields[success]:.2f}  failures/ep {task.fields[failures]:.1f}"
+                "  {task.fields[rate]:.2f} ep/s"
+            ),
+            TimeRemainingColumn(),
+        ),
+    )
+    with bar:
+        task = bar.add_task(
+            f"{run.name} {tcfg['algo']} {band}",
+            total=tcfg["episodes"],
+            success=0.0,
+            failures=0.0,
+            rate=0.0,
+        )
+        start = {"episode": None, "wall": None}
+
+        def on_episode(done: int, row: dict, moving: dict) -> None:
+            if start["episode"] is None:
+                start["episode"], start["wall"] = done - 1, row["wall_s"]
+            span = row["wall_s"] - start["wall"]
+            rate = (done - start["episode"]) / span if span > 0 else 0.0
+            bar.update(
+                task,
+                completed=done,
+                success=moving["success"],
+                failures=moving["failures"],
+                rate=rate,
+            )
+
+        return trainer.train(on_episode=on_episode)

@@ -1,0 +1,2 @@
+"""Transfer to mmWave by teacher advice (spec 10): the known-space memory, the advised
+learner and weight transfer."""
