@@ -63,9 +63,10 @@ class Agent(Policy):
         """The behaviour action at a training step."""
 
     def observe(
-        self, obs, action, cost, constraint, reward, next_obs, terminated, truncated
+        self, obs, action, cost, constraint, reward, next_obs, terminated, truncated, store=True
     ) -> dict:
-        """Store the step and, when due, learn. Returns training statistics (may be empty)."""
+        """Store the step and, when due, learn. Returns training statistics (may be empty).
+        ``store=False``: no transition starts from this step (see the replay's ``add_step``)."""
         self.replay.add_step(
             obs,
             action,
@@ -77,6 +78,7 @@ class Agent(Policy):
             truncated,
             self.episode_eps(),
             self.episode,
+            store,
         )
         self.global_step += 1
         if (

@@ -127,8 +127,11 @@ class NStepPrioritizedReplay:
         truncated,
         eps: float,
         episode: int,
+        store: bool = True,
     ) -> None:
-        """One environment step of the current episode; emits n-step transitions."""
+        """One environment step of the current episode; emits n-step transitions. With
+        ``store=False`` the step still counts in the returns of earlier transitions but no
+        transition starts from it (a transfer learner that trains only on its own decisions)."""
         self.window.append(
             (
                 np.asarray(obs, np.float32),
@@ -138,6 +141,7 @@ class NStepPrioritizedReplay:
                 float(reward),
                 np.asarray(next_obs, np.float32),
                 bool(terminated),
+                bool(store),
             )
         )
         if terminated or truncated:
@@ -149,14 +153,15 @@ class NStepPrioritizedReplay:
     def _emit(self, eps: float, episode: int) -> None:
         c = d = r = 0.0
         g = 1.0
-        for _, _, ci, di, ri, _, _ in self.window:
+        for _, _, ci, di, ri, _, _, _ in self.window:
             c += g * ci
             d += g * di
             r += g * ri
             g *= self.gamma
         obs, action = self.window[0][0], self.window[0][1]
         next_obs, terminal = self.window[-1][5], self.window[-1][6]
-        self._store(obs, action, c, d, r, next_obs, float(terminal), g, eps, episode)
+        if self.window[0][7]:
+            self._store(obs, action, c, d, r, next_obs, float(terminal), g, eps, episode)
         self.window.pop(0)
 
     def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode) -> None:

@@ -24,8 +24,9 @@ TRAIN_SCHEMA: Schema = {
     ),
     "position_octaves": Field(
         "int",
-        0,
-        "Fourier position features sin/cos(2^k pi x), k < octaves, for every network (0 = raw)",
+        6,
+        "Fourier position features sin/cos(2^k pi x), k < octaves, for every network "
+        "(0 = the raw position, as in the paper)",
         0,
         12,
     ),

@@ -79,8 +79,13 @@ def run_training(
     quiet: bool,
     resume: bool,
     trainer_factory=None,
+    extra_config: dict | None = None,
 ) -> dict | None:
-    """Build or reuse the city, write the run files, train with a progress bar."""
+    """Build or reuse the city, write the run files, train with a progress bar.
+
+    ``trainer_factory(run, tcfg, world, eval_cfg, device)`` builds the trainer (default
+    ``Trainer``; transfer passes the advised learner's); ``extra_config`` adds sections to the
+    stored config.yaml (transfer: the teacher and the transfer options)."""
     from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
 
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
@@ -98,11 +103,18 @@ def run_training(
             progress=band_progress(p),
         )
     world = world_from_city(city, band)
-    config = {"env": scenario_cfg["name"], "band": band, "scenario": scenario_cfg, "training": tcfg}
+    config = {
+        "env": scenario_cfg["name"],
+        "band": band,
+        "scenario": scenario_cfg,
+        "training": tcfg,
+        **(extra_config or {}),
+    }
     if not resume:
         write_run_files(run, config, city.config_sha256)
     factory = trainer_factory or Trainer
     trainer = factory(run, tcfg, world, scenario_cfg["evaluation"], device)
+    advised = "transfer" in config
     bar = progress_bar(
         quiet,
         (
@@ -111,7 +123,8 @@ def run_training(
             MofNCompleteColumn(),
             TextColumn(
                 "success {task.fields[success]:.2f}  failures/ep {task.fields[failures]:.1f}"
-                "  {task.fields[rate]:.2f} ep/s"
+                + ("  teacher {task.fields[teacher]:.2f}" if advised else "")
+                + "  {task.fields[rate]:.2f} ep/s"
             ),
             TimeRemainingColumn(),
         ),
@@ -122,6 +135,7 @@ def run_training(
             total=tcfg["episodes"],
             success=0.0,
             failures=0.0,
+            teacher=0.0,
             rate=0.0,
         )
         start = {"episode": None, "wall": None}
@@ -136,6 +150,7 @@ def run_training(
                 completed=done,
                 success=moving["success"],
                 failures=moving["failures"],
+                teacher=moving["teacher"],
                 rate=rate,
             )
 

@@ -33,6 +33,7 @@ def load_trained(run: RunDir, workdir: Path, band: str | None = None, device: st
     city, _ = ensure_city_map(scenario, default_map_path(workdir, scenario), ["sub6", "mmwave"])
     world = world_from_city(city, band or config["band"])
     tcfg = {**config["training"], "robust": {**config["training"]["robust"], "init_steps": 0}}
+    tcfg.setdefault("position_octaves", 0)  # runs made before the key existed used raw inputs
     agent = make_agent(tcfg, world, device)
     agent.load_state_dict(load_checkpoint(run.checkpoint)["agent"])
     agent.run = run.name

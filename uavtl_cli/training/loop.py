@@ -210,6 +210,10 @@ class Trainer:
         """(action, taken by a teacher?); the transfer learner overrides this."""
         return self.agent.explore(obs, step), False
 
+    def store_transition(self, by_teacher: bool) -> bool:
+        """Whether a transition starting with this step enters the replay (all, by default)."""
+        return True
+
     def begin_episode(self, obs: np.ndarray) -> None:
         self.agent.begin_episode(obs)
 
@@ -234,6 +238,7 @@ class Trainer:
                 nxt,
                 bool(out.terminated[0]),
                 bool(out.truncated[0]),
+                store=self.store_transition(by_teacher),
             )
             ret += float(out.reward[0])
             cost += float(out.cost[0])
@@ -291,6 +296,7 @@ class Trainer:
                         {
                             "success": float(np.mean([s["success"] for s in recent])),
                             "failures": float(np.mean([s["failures"] for s in recent])),
+                            "teacher": float(np.mean([s["teacher_share"] for s in recent])),
                         },
                     )
                 t_last = time.perf_counter()

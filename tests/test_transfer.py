@@ -1,0 +1,327 @@
+"""Transfer by teacher advice (spec 10): weight noise, the advice gate, ablation switches, exact
+resume, the CLI checks, and a small-map transfer that must beat learning from scratch."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from tests.cli_helpers import run_uavtl
+from tests.worlds import make_world
+from uavtl_cli.config.training import resolve_training
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.training.loop import Trainer, make_agent
+from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.advice import AdvisedTrainer, teacher_states
+from uavtl_cli.transfer.api import learner_config
+from uavtl_cli.transfer.weights import transfer_weights
+
+SMALL = {
+    "episodes": 12,
+    "checkpoint_every": 4,
+    "eval_every": 4,
+    "eval_starts": 10,
+    "final_eval_episodes": 20,
+    "learning_starts": 40,
+    "n_step": 3,
+    "batch_size": 16,
+    "robust": {"q_hidden": [16, 16], "policy_hidden": [32, 16], "init_steps": 20},
+    "dueling": {"hidden": [32, 16]},
+}
+EVAL = {"episodes": 40, "seed": 1}
+
+
+def two_band_world():
+    """A 200 m city whose 'sub6' band fails in one block and whose 'mmwave' band fails in a
+    larger block in the same place: the teacher's detour still helps at mmWave."""
+    sub6 = np.zeros((20, 20), np.uint8)
+    sub6[5:15, 5:15] = 1
+    mmw = np.zeros((20, 20), np.uint8)
+    mmw[4:16, 4:16] = 1
+    kw = {"n": 20, "goal": (175.0, 175.0), "half": 15.0, "max_steps": 60, "budget": 2}
+    return make_world(failure=sub6, **kw), make_world(failure=mmw, **kw)
+
+
+def _agent(algo: str, world, **over):
+    return make_agent(resolve_training({**SMALL, "algo": algo, **over}), world, "cpu")
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_weight_noise_has_the_requested_std(algo):
+    world, _ = two_band_world()
+    teacher, learner = _agent(algo, world), _agent(algo, world, seed=5)
+    transfer_weights(teacher, learner, 0.1, torch.Generator().manual_seed(0))
+    diffs = []
+    for name in learner.network_names:
+        src, dst = getattr(teacher, name), getattr(learner, name)
+        diffs += [
+            (b - a).flatten() for a, b in zip(src.parameters(), dst.parameters(), strict=True)
+        ]
+        target = getattr(learner, f"{name}_target")
+        for a, b in zip(dst.parameters(), target.parameters(), strict=True):
+            assert torch.equal(a, b)  # targets restart from the noisy online network
+    d = torch.cat(diffs)
+    assert d.numel() > 1000
+    assert abs(d.std().item() - 0.1) < 0.01 and abs(d.mean().item()) < 0.01
+    transfer_weights(teacher, learner, 0.0, torch.Generator().manual_seed(0))
+    for name in learner.network_names:
+        for a, b in zip(
+            getattr(teacher, name).parameters(), getattr(learner, name).parameters(), strict=True
+        ):
+            assert torch.equal(a, b)
+
+
+def test_weight_transfer_refuses_other_architectures():
+    world, _ = two_band_world()
+    with pytest.raises(BadInputError, match="architecture"):
+        transfer_weights(
+            _agent("dueling", world),
+            _agent("dueling", world, dueling={"hidden": [8, 8]}),
+            0.1,
+            torch.Generator(),
+        )
+    with pytest.raises(BadInputError, match="teacher is robust"):
+        transfer_weights(_agent("robust", world), _agent("dueling", world), 0.1, torch.Generator())
+
+
+class SpyTrainer(AdvisedTrainer):
+    """Records, for every step, whether the state was known before it and who acted."""
+
+    def choose_action(self, obs, step):
+        pos = obs.astype(np.float64) * self.world.area_m
+        known = bool(self.memory.known_mask(pos[None])[0])
+        size = len(self.memory)
+        action, by_teacher = super().choose_action(obs, step)
+        if by_teacher:
+            teacher_action = int(self.teacher.act(obs[None])[0])
+            self.log.append((known, by_teacher, action == teacher_action, len(self.memory) - size))
+        else:
+            self.log.append((known, by_teacher, True, len(self.memory) - size))
+        return action, by_teacher
+
+
+def _advised(tmp_path: Path, algo: str, teacher, topts: dict, cls=AdvisedTrainer, **over):
+    sub6, mmw = two_band_world()
+    tcfg = learner_config(
+        resolve_training({**SMALL, "algo": algo, **over}), {}, topts.get("weights", True)
+    )
+    trainer = cls(
+        RunDir(tmp_path), tcfg, mmw, EVAL, teacher=teacher, teacher_world=sub6, topts=topts
+    )
+    trainer.log = []
+    return trainer
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_teacher_acts_exactly_in_unknown_states(tmp_path, algo):
+    sub6, _ = two_band_world()
+    teacher = _agent(algo, sub6, seed=3)
+    # Few prefill episodes, so that part of the small map stays unknown.
+    topts = {"theta_m": 20.0, "prefill_episodes": 4}
+    trainer = _advised(tmp_path, algo, teacher, topts, cls=SpyTrainer)
+    prefill = teacher_states(teacher, sub6, 4, 0)
+    assert len(trainer.memory) == len(prefill) == trainer.prefilled > 4  # every visited state
+    trainer.train(stop_after=6)
+    log = trainer.log
+    assert any(by for _, by, _, _ in log) and any(not by for _, by, _, _ in log)
+    for known, by_teacher, teacher_choice, added in log:
+        assert by_teacher == (not known)
+        assert teacher_choice  # the teacher's own greedy action
+        assert added == (1 if by_teacher else 0)  # an unknown state joins C
+    with RunDir(tmp_path).episodes_csv.open() as f:
+        rows = list(csv.DictReader(f))
+    shares = [float(r["teacher_share"]) for r in rows]
+    assert len(rows) == 6 and all(0.0 <= s <= 1.0 for s in shares) and max(shares) > 0
+
+
+def test_ablation_switches(tmp_path):
+    sub6, _ = two_band_world()
+    teacher = _agent("dueling", sub6, seed=3)
+    no_advice = _advised(tmp_path / "a", "dueling", teacher, {"advice": False})
+    assert len(no_advice.memory) == 0
+    no_advice.train(stop_after=3)
+    with no_advice.run.episodes_csv.open() as f:
+        assert all(float(r["teacher_share"]) == 0.0 for r in csv.DictReader(f))
+    no_prefill = _advised(tmp_path / "b", "dueling", teacher, {"prefill": False}, cls=SpyTrainer)
+    assert len(no_prefill.memory) == 0
+    no_prefill.train(stop_after=1)
+    assert no_prefill.log[0][:2] == (False, True)  # nothing is known: the teacher takes step 0
+    no_weights = _advised(tmp_path / "c", "dueling", teacher, {"weights": False})
+    a = torch.cat([p.flatten() for p in teacher.q.parameters()])
+    b = torch.cat([p.flatten() for p in no_weights.agent.q.parameters()])
+    assert (a - b).abs().mean() > 0.01  # not the teacher's weights
+    assert no_weights.agent.epsilon() == 1.0  # and the scratch exploration schedule
+    with_weights = _advised(tmp_path / "d", "dueling", teacher, {})
+    assert with_weights.agent.epsilon() == pytest.approx(SMALL.get("epsilon_end", 0.05))
+
+
+def test_learner_only_stores_its_own_decisions(tmp_path):
+    sub6, _ = two_band_world()
+    teacher = _agent("dueling", sub6, seed=3)
+    counts = {}
+    for only in (False, True):
+        trainer = _advised(
+            tmp_path / str(only), "dueling", teacher, {"teacher_transitions": not only}
+        )
+        trainer.train(stop_after=3)
+        with trainer.run.episodes_csv.open() as f:
+            rows = list(csv.DictReader(f))
+        steps = sum(int(r["steps"]) for r in rows)
+        teacher_steps = round(sum(float(r["teacher_share"]) * int(r["steps"]) for r in rows))
+        counts[only] = (trainer.agent.replay.size, steps, teacher_steps)
+    size, steps, _ = counts[False]
+    assert size == steps  # every transition enters the replay
+    size, steps, teacher_steps = counts[True]
+    assert 0 < teacher_steps < steps
+    assert size == steps - teacher_steps  # only the learner's own decisions
+
+
+def _weights(agent) -> list[torch.Tensor]:
+    return [p.detach().clone() for n in agent.network_names for p in getattr(agent, n).parameters()]
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_resumed_transfer_matches_uninterrupted(tmp_path, algo):
+    sub6, _ = two_band_world()
+    teacher = _agent(algo, sub6, seed=3)
+    full = _advised(tmp_path / "full", algo, teacher, {})
+    full.train()
+    cut = _advised(tmp_path / "cut", algo, teacher, {})
+    cut.train(stop_after=6)  # the checkpoint is at episode 4: episodes 5-6 are replayed
+    resumed = _advised(tmp_path / "cut", algo, teacher, {})
+    resumed.train()
+    for a, b in zip(_weights(full.agent), _weights(resumed.agent), strict=True):
+        assert torch.equal(a, b)
+    assert full.memory.state_dict().keys() == resumed.memory.state_dict().keys()
+    for k, v in full.memory.state_dict().items():
+        assert np.array_equal(np.asarray(v), np.asarray(resumed.memory.state_dict()[k]))
+    for name in ("episodes_csv", "evals_csv"):
+        a = getattr(full.run, name).read_text().splitlines()
+        b = getattr(resumed.run, name).read_text().splitlines()
+        drop_wall = [line.rsplit(",", 1)[0] for line in a], [line.rsplit(",", 1)[0] for line in b]
+        assert drop_wall[0] == drop_wall[1]
+
+
+TEACHER_CFG = {
+    **SMALL,
+    "episodes": 150,
+    "eval_every": 50,
+    "eval_starts": 40,
+    "final_eval_episodes": 100,
+    "learning_starts": 200,
+    "checkpoint_every": 150,
+    "n_step": 5,
+    "batch_size": 32,
+    "dueling": {"epsilon_fraction": 0.5, "lr": 1e-3, "hidden": [64, 64]},
+}
+
+
+def test_transfer_beats_scratch_at_the_first_evaluation(tmp_path):
+    """A dueling teacher trained at 'sub6' on the block map; at 'mmwave' the transferred
+    learner's first periodic evaluation beats the scratch learner's."""
+    sub6, mmw = two_band_world()
+    tcfg = resolve_training({**TEACHER_CFG, "algo": "dueling"})
+    teacher = Trainer(RunDir(tmp_path / "teacher"), tcfg, sub6, EVAL)
+    teacher.train()
+    learner_cfg = learner_config({**tcfg, "episodes": 1}, {}, True)
+    tl = AdvisedTrainer(
+        RunDir(tmp_path / "tl"),
+        learner_cfg,
+        mmw,
+        EVAL,
+        teacher=teacher.agent,
+        teacher_world=sub6,
+        topts={},
+    )
+    scratch = Trainer(RunDir(tmp_path / "scratch"), {**tcfg, "episodes": 1}, mmw, EVAL)
+    first_tl, first_scratch = tl.periodic_eval(0), scratch.periodic_eval(0)
+    assert first_tl["success_rate"] >= first_scratch["success_rate"] + 0.3
+
+
+# -- the CLI --------------------------------------------------------------------------------
+SCENARIO = {
+    "name": "tiny",
+    "area_m": 200.0,
+    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
+    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
+    "map": {"samples": 200},
+    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
+    "evaluation": {"episodes": 40},
+}
+
+
+@pytest.fixture(scope="module")
+def teacher_workdir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tl")
+    (root / "tiny.yaml").write_text(yaml.safe_dump(SCENARIO))
+    (root / "other.yaml").write_text(yaml.safe_dump({**SCENARIO, "name": "other", "seed": 9}))
+    (root / "small.yaml").write_text(yaml.safe_dump({**SMALL, "episodes": 6}))
+    work = root / "w"
+    base = ["train", "--scenario", str(root / "tiny.yaml"), "--config", str(root / "small.yaml")]
+    for algo, band in (("robust", "sub6"), ("dueling", "sub6"), ("dueling", "mmwave")):
+        r = run_uavtl(*base, "--algo", algo, "--band", band, "--quiet", "--name",
+                      f"{algo}-{band}", workdir=work)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    return root, work
+
+
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_transfer_command_writes_a_run(teacher_workdir, algo):
+    root, work = teacher_workdir
+    name = f"tl-{algo}"
+    r = run_uavtl("transfer", "--teacher", f"{algo}-sub6", "--episodes", "5", "--name", name,
+                  "--prefill-episodes", "20", "--quiet", workdir=work)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    run = work / "runs" / name
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    assert config["band"] == "mmwave" and config["training"]["algo"] == algo
+    t = config["transfer"]
+    assert t["teacher"] == f"{algo}-sub6" and t["teacher_algo"] == algo
+    assert t["noise_std"] == 0.1 and t["theta_m"] == 20.0 and t["prefill_episodes"] == 20
+    assert t["weights"] and t["advice"] and t["prefill"]
+    assert (run / "final_eval.json").is_file()
+    with (run / "metrics" / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["episode"]) for r in rows] == list(range(5))
+    # resuming a finished run is a no-op that keeps the logs
+    before = (run / "metrics" / "episodes.csv").read_text()
+    r = run_uavtl("transfer", "--name", name, "--resume", "--quiet", workdir=work)
+    assert r.returncode == 0, r.stderr
+    assert (run / "metrics" / "episodes.csv").read_text() == before
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (("--teacher", "nope"), "no run 'nope'"),
+        (("--teacher", "dueling-mmwave"), "a teacher must be a sub6 run"),
+        (("--teacher", "a/b"), "run name"),
+        ((), "--teacher RUN is required"),
+        (("--teacher", "dueling-sub6", "--scenario", "OTHER"), "--allow-city-mismatch"),
+        (("--name", "robust-sub6", "--resume"), "not a transfer run"),
+    ],
+)
+def test_transfer_bad_input(teacher_workdir, args, fragment):
+    root, work = teacher_workdir
+    args = tuple(str(root / "other.yaml") if a == "OTHER" else a for a in args)
+    r = run_uavtl("transfer", *args, "--episodes", "2", "--quiet", workdir=work)
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and fragment in lines[0], r.stderr
+    if "nope" in args:
+        assert "robust-sub6" in lines[0]  # a missing teacher lists the runs that exist
+
+
+def test_city_mismatch_allowed_with_the_flag(teacher_workdir):
+    root, work = teacher_workdir
+    r = run_uavtl("transfer", "--teacher", "dueling-sub6", "--scenario", str(root / "other.yaml"),
+                  "--allow-city-mismatch", "--episodes", "2", "--name", "tl-other",
+                  "--prefill-episodes", "5", "--quiet", workdir=work)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    config = yaml.safe_load((work / "runs" / "tl-other" / "config.yaml").read_text())
+    assert config["env"] == "other" and config["transfer"]["teacher_env"] == "tiny"

@@ -1,0 +1,171 @@
+"""``uavtl transfer``: a mmWave learner advised by a sub6 teacher (spec 10)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.training.api import prepare_run, resolve_device
+
+
+@click.command("transfer")
+@click.option("--teacher", default=None, metavar="RUN", help="The sub6 teacher run (required).")
+@click.option(
+    "--band",
+    type=click.Choice(["sub6", "mmwave"]),
+    default="mmwave",
+    show_default=True,
+    help="The learner's band.",
+)
+@click.option("--episodes", type=click.IntRange(min=1), default=None, help="[default: 5000]")
+@click.option("--name", default=None, help="Run name [default: run1, run2, ...].")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="[default: 0]")
+@click.option(
+    "--noise-std",
+    type=click.FloatRange(min=0.0),
+    default=0.1,
+    show_default=True,
+    help="sigma of the noise added to the teacher's weights.",
+)
+@click.option(
+    "--theta",
+    "theta_m",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=20.0,
+    show_default=True,
+    help="Known-space radius Theta [m].",
+)
+@click.option(
+    "--prefill-episodes",
+    type=click.IntRange(min=1),
+    default=250,
+    show_default=True,
+    help="Teacher episodes (sub6) that prefill the known-space memory.",
+)
+@click.option("--no-weights", is_flag=True, help="Ablation: the learner starts from scratch.")
+@click.option("--no-advice", is_flag=True, help="Ablation: the teacher never acts.")
+@click.option("--no-prefill", is_flag=True, help="Ablation: the memory starts empty.")
+@click.option(
+    "--learner-only",
+    is_flag=True,
+    help="Only the learner's own decisions start replay transitions.",
+)
+@click.option(
+    "--allow-city-mismatch", is_flag=True, help="Accept a teacher trained on another city."
+)
+@click.option("--env", default=None, metavar="NAME", help="Learner city [default: the teacher's].")
+@click.option(
+    "--scenario",
+    "scenario_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Learner scenario YAML [default: the teacher's].",
+)
+@click.option("--resume", is_flag=True, help="Continue the run --name from its checkpoint.")
+@click.option("--force", is_flag=True, help="Replace an existing run of that name.")
+@click.option(
+    "--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto", show_default=True
+)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@workdir_option
+def transfer(
+    teacher,
+    band,
+    episodes,
+    name,
+    seed,
+    noise_std,
+    theta_m,
+    prefill_episodes,
+    no_weights,
+    no_advice,
+    no_prefill,
+    learner_only,
+    allow_city_mismatch,
+    env,
+    scenario_file,
+    resume,
+    force,
+    device,
+    quiet,
+    workdir,
+):
+    """Transfer a sub6 teacher to mmWave: teacher weights plus Gaussian noise, teacher advice
+    in unknown states, a known-space memory prefilled from teacher episodes.
+
+    The run folder is the same as for `train` (logs, checkpoints, --resume, final_eval.json);
+    metrics/episodes.csv logs the share of teacher actions per episode.
+
+    \b
+    Examples:
+      uavtl transfer --teacher run1
+      uavtl transfer --teacher run1 --name tl-noadvice --no-advice
+      uavtl eval --compare run2 mmwave-scratch
+    """
+    from uavtl_cli.config.scenario import load_scenario
+    from uavtl_cli.evaluation.tables import rich_table
+    from uavtl_cli.training.load import find_run
+    from uavtl_cli.transfer.api import learner_config, run_transfer
+
+    workdir = Path(workdir)
+    if resume:
+        run = prepare_run(workdir, name, resume, force)
+        stored = run.read_config()
+        if "transfer" not in stored:
+            raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
+        topts = {**stored["transfer"], "allow_city_mismatch": True}
+        teacher_run = find_run(workdir, stored["transfer"]["teacher"])
+        row = run_transfer(
+            run,
+            teacher_run,
+            stored["training"],
+            topts,
+            stored["band"],
+            resolve_device(device),
+            quiet,
+            resume=True,
+            scenario_cfg=stored["scenario"],
+        )
+    else:
+        if teacher is None:
+            raise BadInputError("--teacher RUN is required (a sub6 run of `uavtl train`)")
+        teacher_run = find_run(workdir, teacher)
+        scenario_cfg = (
+            load_scenario(None if scenario_file else env, scenario_file)
+            if env or scenario_file
+            else None
+        )
+        topts = {
+            "noise_std": noise_std,
+            "theta_m": theta_m,
+            "weights": not no_weights,
+            "advice": not no_advice,
+            "prefill": not no_prefill,
+            "prefill_episodes": prefill_episodes,
+            "teacher_transitions": not learner_only,
+            "allow_city_mismatch": allow_city_mismatch,
+        }
+        # Check the teacher before a run folder is created for it.
+        from uavtl_cli.transfer.api import check_teacher
+
+        teacher_cfg, _ = check_teacher(teacher_run, scenario_cfg, allow_city_mismatch)
+        tcfg = learner_config(
+            teacher_cfg["training"], {"episodes": episodes, "seed": seed}, topts["weights"]
+        )
+        run = prepare_run(workdir, name, resume, force)
+        row = run_transfer(
+            run,
+            teacher_run,
+            tcfg,
+            topts,
+            band,
+            resolve_device(device),
+            quiet,
+            scenario_cfg=scenario_cfg,
+        )
+    if row is not None:
+        console().print(rich_table([row], f"{run.name}: final evaluation"))
+        console().print(f"run folder {run.root}")

@@ -1,0 +1,110 @@
+"""Library entry point of a transfer run: check and load the teacher, then train the advised
+learner in a run folder like ``train`` does (same logs, checkpoints, resume, final evaluation).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from functools import partial
+from pathlib import Path
+
+from uavtl_cli.config.scenario import config_hash
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.advice import DEFAULT_TRANSFER, AdvisedTrainer
+
+TEACHER_BAND = "sub6"
+
+
+def teacher_city_hash(teacher: RunDir, teacher_cfg: dict) -> str:
+    """The city hash recorded when the teacher was trained (meta.json), else recomputed."""
+    try:
+        return json.loads(teacher.meta.read_text(encoding="utf-8"))["city_config_sha256"]
+    except (OSError, ValueError, KeyError):
+        return config_hash(teacher_cfg["scenario"])
+
+
+def check_teacher(
+    teacher: RunDir, scenario_cfg: dict | None, allow_city_mismatch: bool
+) -> tuple[dict, dict]:
+    """(teacher config, learner scenario). The teacher must be a sub6 run with a checkpoint,
+    on the learner's city (config hash) unless ``allow_city_mismatch``."""
+    cfg = teacher.read_config()
+    if not isinstance(cfg, dict) or "training" not in cfg or "scenario" not in cfg:
+        raise BadInputError(f"{teacher.config}: not a uavtl run config")
+    if "transfer" in cfg:
+        raise BadInputError(f"teacher '{teacher.name}' is itself a transfer run; use a sub6 run")
+    if cfg.get("band") != TEACHER_BAND:
+        raise BadInputError(
+            f"teacher '{teacher.name}' was trained at {cfg.get('band')}; a teacher must be a "
+            f"{TEACHER_BAND} run"
+        )
+    if not teacher.checkpoint.is_file():
+        raise BadInputError(f"teacher '{teacher.name}' has no checkpoint yet")
+    scenario = scenario_cfg if scenario_cfg is not None else cfg["scenario"]
+    theirs, ours = teacher_city_hash(teacher, cfg), config_hash(scenario)
+    if theirs != ours and not allow_city_mismatch:
+        raise BadInputError(
+            f"teacher '{teacher.name}' was trained on another city ({cfg['env']}, hash "
+            f"{theirs[:12]}; learner {scenario['name']}, hash {ours[:12]}); "
+            "pass --allow-city-mismatch to transfer anyway"
+        )
+    return cfg, scenario
+
+
+def learner_config(teacher_tcfg: dict, overrides: dict, weights: bool) -> dict:
+    """The teacher's training config (same architecture) with ``overrides`` (episodes, seed).
+
+    With weight transfer the learner starts trained, so the robust policy's distance-seeking
+    initialisation is skipped (it would be overwritten) and the dueling learner's epsilon starts
+    at its final value (a random-action phase would throw the transferred policy away)."""
+    tcfg = copy.deepcopy(teacher_tcfg)
+    tcfg.update({k: v for k, v in overrides.items() if v is not None})
+    if weights:
+        tcfg["robust"]["init_steps"] = 0
+        tcfg["dueling"]["epsilon_start"] = tcfg["dueling"]["epsilon_end"]
+    return tcfg
+
+
+def run_transfer(
+    run: RunDir,
+    teacher: RunDir,
+    tcfg: dict,
+    topts: dict,
+    band: str = "mmwave",
+    device: str = "cpu",
+    quiet: bool = True,
+    resume: bool = False,
+    scenario_cfg: dict | None = None,
+) -> dict | None:
+    """Train the advised learner of ``teacher`` at ``band`` in ``run``; returns the final
+    evaluation row (None when stopped early). ``topts``: keys of ``DEFAULT_TRANSFER`` plus
+    ``allow_city_mismatch``; ``tcfg``: the learner's training config (``learner_config``)."""
+    from uavtl_cli.training.api import run_training
+    from uavtl_cli.training.load import load_trained
+
+    opts = {**DEFAULT_TRANSFER, **{k: v for k, v in topts.items() if k in DEFAULT_TRANSFER}}
+    teacher_cfg, scenario = check_teacher(
+        teacher, scenario_cfg, bool(topts.get("allow_city_mismatch", False))
+    )
+    if tcfg["algo"] != teacher_cfg["training"]["algo"]:
+        raise BadInputError(
+            f"the learner must use the teacher's algorithm ({teacher_cfg['training']['algo']})"
+        )
+    workdir = Path(run.root).parent.parent
+    teacher_agent, teacher_world, _ = load_trained(teacher, workdir, TEACHER_BAND, device)
+    extra = {
+        "transfer": {
+            "teacher": teacher.name,
+            "teacher_algo": teacher_cfg["training"]["algo"],
+            "teacher_env": teacher_cfg["env"],
+            "teacher_band": TEACHER_BAND,
+            "teacher_city_sha256": teacher_city_hash(teacher, teacher_cfg),
+            **opts,
+        }
+    }
+    factory = partial(
+        AdvisedTrainer, teacher=teacher_agent, teacher_world=teacher_world, topts=opts
+    )
+    return run_training(run, scenario, tcfg, band, device, quiet, resume, factory, extra)

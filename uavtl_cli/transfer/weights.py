@@ -1,0 +1,45 @@
+"""Weight transfer (spec 10): the learner starts from the teacher's weights plus N(0, sigma^2).
+
+The learner has the teacher's architecture, so every network the agent saves (robust: Q_C, Q_D
+and the policy; dueling: Q) is copied parameter by parameter with fresh Gaussian noise, and
+each target network restarts as a copy of its noisy online network.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from uavtl_cli.agents.base import Agent
+from uavtl_cli.errors import BadInputError
+
+
+def check_same_architecture(teacher: Agent, learner: Agent) -> None:
+    """One line naming the first mismatch: a different algorithm or layer shapes."""
+    if teacher.algo != learner.algo:
+        raise BadInputError(f"teacher is {teacher.algo}, learner is {learner.algo}")
+    for name in learner.network_names:
+        t_state = getattr(teacher, name).state_dict()
+        l_state = getattr(learner, name).state_dict()
+        t_shapes = {k: tuple(v.shape) for k, v in t_state.items()}
+        l_shapes = {k: tuple(v.shape) for k, v in l_state.items()}
+        if t_shapes != l_shapes:
+            raise BadInputError(
+                f"teacher and learner networks differ ({name}: teacher {t_shapes}, "
+                f"learner {l_shapes}); weight transfer needs the same architecture"
+            )
+
+
+def transfer_weights(
+    teacher: Agent, learner: Agent, noise_std: float, generator: torch.Generator
+) -> None:
+    """learner.w = teacher.w + N(0, noise_std^2) for every parameter; targets re-synced."""
+    check_same_architecture(teacher, learner)
+    with torch.no_grad():
+        for name in learner.network_names:
+            src, dst = getattr(teacher, name), getattr(learner, name)
+            for p_src, p_dst in zip(src.parameters(), dst.parameters(), strict=True):
+                noise = torch.randn(p_src.shape, generator=generator, dtype=p_src.dtype)
+                p_dst.copy_(p_src.detach().cpu() + noise_std * noise)
+            target = getattr(learner, f"{name}_target", None)
+            if target is not None:
+                target.load_state_dict(dst.state_dict())
