@@ -69,6 +69,21 @@ map_option = click.option(
     default=None,
     help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].",
 )
+@click.option(
+    "--compare",
+    nargs=2,
+    metavar="TL_RUN SCRATCH_RUN",
+    default=None,
+    help="Transfer metrics of a transferred run against a scratch run, from their logs; "
+    "writes compare.json/csv/md/tex.",
+)
+@click.option(
+    "--threshold",
+    type=click.FloatRange(min=0, max=1, min_open=True),
+    default=None,
+    help="With --compare: time-to-threshold level as a fraction of the scratch run's final "
+    "success. [default: 0.9]",
+)
 def eval_command(
     env,
     scenario_file,
@@ -84,6 +99,8 @@ def eval_command(
     d_th,
     eval_seed,
     out_dir,
+    compare,
+    threshold,
 ):
     """Evaluate yardsticks and trained runs from the fixed evaluation starts; write the tables.
 
@@ -92,13 +109,20 @@ def eval_command(
     --run, each run is evaluated on its own city and band, beside the oracle, greedy and random
     yardsticks of that city and band. With neither --policy nor --run, every run in the work
     directory is evaluated that way (or, when there are none, the three yardsticks).
+    --compare TL_RUN SCRATCH_RUN rolls nothing out: it computes the transfer metrics of two
+    runs from their logs (docs/transfer-metrics.md) and writes compare.json/csv/md/tex.
 
     \b
     Examples:
       uavtl eval --policy oracle --policy greedy --policy random --env highrise --band sub6
       uavtl eval --run run1 --episodes 500
       uavtl eval --episodes 500
+      uavtl eval --compare tl-run scratch-run --threshold 0.9
     """
+    if compare or threshold is not None:
+        _check_compare_options(compare)
+        _compare(Path(workdir), compare, 0.9 if threshold is None else threshold, out_dir)
+        return
     from uavtl_cli.evaluation.tables import rich_table, write_tables
     from uavtl_cli.policies import YARDSTICKS
     from uavtl_cli.training.runs import existing_runs
@@ -131,6 +155,44 @@ def eval_command(
     )
     paths = write_tables(rows, out, caption=f"Evaluation: {title}")
     console().print(rich_table(rows, title))
+    console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
+
+
+def _check_compare_options(compare) -> None:
+    """--compare reads two run folders: options that pick what to evaluate make no sense."""
+    from click.core import ParameterSource
+
+    from uavtl_cli.errors import BadInputError
+
+    ctx = click.get_current_context()
+    if not compare:
+        raise BadInputError("--threshold needs --compare TL_RUN SCRATCH_RUN")
+    given = [
+        p.opts[0]
+        for p in ctx.command.params
+        if p.name not in ("compare", "threshold", "workdir", "out_dir")
+        and ctx.get_parameter_source(p.name)
+        in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
+    ]
+    if given:
+        raise BadInputError(f"--compare cannot be combined with {', '.join(given)}")
+
+
+def _compare(workdir: Path, names: tuple[str, str], threshold: float, out_dir) -> None:
+    from uavtl_cli.evaluation.transfer_metrics import (
+        compare_runs,
+        rich_compare_table,
+        write_compare_tables,
+    )
+    from uavtl_cli.training.load import find_run
+
+    tl, scratch = (find_run(workdir, name) for name in names)
+    row = compare_runs(tl, scratch, threshold)
+    out = Path(out_dir) if out_dir else workdir / "eval" / "-".join(names)[:80]
+    paths = write_compare_tables(row, out)
+    for warning in row["warnings"]:
+        click.echo(f"warning: {warning}", err=True)
+    console().print(rich_compare_table(row))
     console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
 
 

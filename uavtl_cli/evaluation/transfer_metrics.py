@@ -1,0 +1,389 @@
+"""Transfer metrics (Taylor and Stone 2009; spec 10) of a transferred run against a scratch run.
+
+Both runs are read from their folders only (no rollouts), so a comparison is cheap and can be
+redone while the runs train. The curves are the periodic greedy evaluations of
+``metrics/evals.csv`` (episode 0 and every ``eval_every`` episodes, on the same fixed starts):
+
+- **jumpstart**: success (and normalised success) of the TL run at its first evaluation
+  (episode 0, before any training), and TL minus scratch at that point;
+- **asymptotic success**: each run's final success, ``final_eval.json`` ``success_rate`` when
+  the run has finished, else its last periodic evaluation (``*_final_source`` says which), and
+  TL minus scratch;
+- **time to threshold**: the level is ``threshold`` x the scratch run's final success; each
+  run's time is the first evaluated episode whose success_rate >= level (1e-9 tolerance for
+  rounding; None if never). The ratio is scratch time / TL time, where a time of 0 (reached
+  at the first evaluation) counts as that run's first evaluation interval, so the ratio stays
+  finite for JSON; it is then a bound (>= when only TL starts above the level). None when
+  either run never reaches the level;
+- **area under the success curve**: trapezoid rule over the evaluated episodes divided by the
+  span (last - first evaluated episode), i.e. the mean success over training (a single
+  evaluation: its value); **transfer ratio** = area TL / area scratch (None if the scratch
+  area is 0);
+- **training shares**: mean of episodes.csv ``violation`` (episodes over the failure budget)
+  per run, mean of ``teacher_share`` (per episode, unweighted by steps) of the TL run.
+
+Runs of a different env or band are not comparable (BadInputError); other differences (the
+evaluation settings, the city, the episode count, an unfinished run) go into the row's
+``warnings``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.evaluation.tables import _latex_escape, csv_table
+from uavtl_cli.io import atomic_write_text
+from uavtl_cli.training.runs import RunDir
+
+TOLERANCE = 1e-9  # 0.9 * 0.8 = 0.7200000000000001: a success of 0.72 reaches that level
+
+# Config keys whose difference makes the curves measured differently (section, key).
+_EVAL_KEYS = [
+    ("scenario", "evaluation"),
+    ("scenario", "mission"),
+    ("training", "eval_every"),
+    ("training", "eval_starts"),
+    ("training", "final_eval_episodes"),
+]
+
+
+# -- reading run folders -------------------------------------------------------------------
+def _read_csv(path: Path, columns: list[str]) -> dict[str, np.ndarray]:
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in columns if c not in (reader.fieldnames or [])]
+            if missing:
+                raise BadInputError(f"{path}: missing column(s) {', '.join(missing)}")
+            rows = list(reader)
+        return {c: np.array([float(r[c]) for r in rows], dtype=float) for c in columns}
+    except (OSError, ValueError, TypeError) as exc:
+        raise BadInputError(f"{path}: unreadable ({exc})") from None
+
+
+def read_eval_curve(run: RunDir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(episodes, success_rate, normalized_success) of the periodic evaluations, by episode;
+    a missing normalised value (oracle solved nothing) is NaN."""
+    if not run.evals_csv.is_file():
+        raise BadInputError(f"run '{run.name}' has no periodic evaluations ({run.evals_csv})")
+    cols = _read_csv(run.evals_csv, ["episode", "success_rate", "normalized_success"])
+    if len(cols["episode"]) == 0:
+        raise BadInputError(f"run '{run.name}' has no periodic evaluations yet ({run.evals_csv})")
+    if not np.isfinite(cols["success_rate"]).all():
+        raise BadInputError(f"{run.evals_csv}: success_rate must be finite")
+    order = np.argsort(cols["episode"], kind="stable")
+    return (
+        cols["episode"][order].astype(np.int64),
+        cols["success_rate"][order],
+        cols["normalized_success"][order],
+    )
+
+
+def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
+    """(success, source): final_eval.json's success_rate ('final_eval') when training has
+    finished, else the last periodic evaluation ('last_periodic')."""
+    if not run.final_eval.is_file():
+        return float(success[-1]), "last_periodic"
+    try:
+        value = json.loads(run.final_eval.read_text(encoding="utf-8"))["rows"][0]["success_rate"]
+        return float(value), "final_eval"
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        raise BadInputError(f"{run.final_eval}: not a final evaluation ({exc})") from None
+
+
+def training_shares(run: RunDir) -> dict:
+    """Trained episodes and the per-episode means of violation and teacher_share (None when
+    no episode has been logged)."""
+    if not run.episodes_csv.is_file():
+        return {"episodes": 0, "violation_share": None, "teacher_share": None}
+    cols = _read_csv(run.episodes_csv, ["violation", "teacher_share"])
+    n = len(cols["violation"])
+    return {
+        "episodes": n,
+        "violation_share": float(cols["violation"].mean()) if n else None,
+        "teacher_share": float(cols["teacher_share"].mean()) if n else None,
+    }
+
+
+# -- the metrics over curves -----------------------------------------------------------------
+def time_to_threshold(episodes: np.ndarray, success: np.ndarray, level: float) -> int | None:
+    """First evaluated episode with success >= level (None if never)."""
+    hits = np.flatnonzero(np.asarray(success) >= level - TOLERANCE)
+    return int(episodes[hits[0]]) if hits.size else None
+
+
+def first_interval(episodes: np.ndarray) -> int:
+    """Episodes between the first two evaluations (1 with a single evaluation): the time
+    counted for a level already reached at the first evaluation."""
+    return int(episodes[1] - episodes[0]) if len(episodes) > 1 and episodes[1] > episodes[0] else 1
+
+
+def time_to_threshold_ratio(
+    tl_time: int | None, scratch_time: int | None, tl_interval: int, scratch_interval: int
+) -> float | None:
+    """scratch time / TL time; a time of 0 counts as the run's first evaluation interval."""
+    if tl_time is None or scratch_time is None:
+        return None
+    return (scratch_time or scratch_interval) / (tl_time or tl_interval)
+
+
+def area_under_curve(episodes: np.ndarray, success: np.ndarray) -> float:
+    """Trapezoid area over the evaluated episodes / their span: the mean success in training."""
+    x = np.asarray(episodes, dtype=float)
+    y = np.asarray(success, dtype=float)
+    span = x[-1] - x[0]
+    if span <= 0:
+        return float(y.mean())
+    return float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2.0) / span)
+
+
+def _none(value: float) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b > 0 else None
+
+
+# -- comparability -------------------------------------------------------------------------
+def _get(cfg: dict, section: str, key: str):
+    part = cfg.get(section)
+    return part.get(key) if isinstance(part, dict) else None
+
+
+def comparability_warnings(tl: RunDir, tl_cfg: dict, scratch: RunDir, scratch_cfg: dict) -> list:
+    """Raise BadInputError for a different env or band; return warnings for the rest."""
+    for key in ("env", "band"):
+        a, b = tl_cfg.get(key), scratch_cfg.get(key)
+        if a is None or b is None:
+            run = tl if a is None else scratch
+            raise BadInputError(f"{run.config}: no '{key}' (not a uavtl run config)")
+        if a != b:
+            raise BadInputError(
+                f"runs not comparable: '{tl.name}' has {key} {a}, '{scratch.name}' has {key} {b}"
+            )
+    warnings = []
+    diffs = [
+        f"{s}.{k} {_get(tl_cfg, s, k)!r} vs {_get(scratch_cfg, s, k)!r}"
+        for s, k in _EVAL_KEYS
+        if _get(tl_cfg, s, k) != _get(scratch_cfg, s, k)
+    ]
+    if diffs:
+        warnings.append(f"different evaluation settings ({'; '.join(diffs)})")
+    skip = {"name", "description", "evaluation", "mission"}
+    tl_sc, sc_sc = tl_cfg.get("scenario") or {}, scratch_cfg.get("scenario") or {}
+    city = sorted(
+        k for k in set(tl_sc) | set(sc_sc) if k not in skip and tl_sc.get(k) != sc_sc.get(k)
+    )
+    if city:
+        warnings.append(f"different city settings (scenario {', '.join(city)})")
+    if _get(tl_cfg, "training", "episodes") != _get(scratch_cfg, "training", "episodes"):
+        warnings.append(
+            f"different training lengths ({_get(tl_cfg, 'training', 'episodes')} vs "
+            f"{_get(scratch_cfg, 'training', 'episodes')} episodes)"
+        )
+    if not isinstance(tl_cfg.get("transfer"), dict):
+        warnings.append(f"'{tl.name}' is not a transfer run (no transfer section in its config)")
+    if isinstance(scratch_cfg.get("transfer"), dict):
+        warnings.append(f"'{scratch.name}' is a transfer run, not a scratch baseline")
+    return warnings
+
+
+# -- the comparison ------------------------------------------------------------------------
+def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
+    """One row with the transfer metrics of ``tl`` against ``scratch`` (module docstring)."""
+    if not (isinstance(threshold, int | float) and 0 < threshold <= 1):
+        raise BadInputError(f"threshold must be in (0, 1], got {threshold!r}")
+    if tl.root.resolve() == scratch.root.resolve():
+        raise BadInputError(f"TL and scratch run are the same run '{tl.name}'")
+    tl_cfg, sc_cfg = tl.read_config(), scratch.read_config()
+    for run, cfg in ((tl, tl_cfg), (scratch, sc_cfg)):
+        if not isinstance(cfg, dict):
+            raise BadInputError(f"{run.config}: not a uavtl run config")
+    warnings = comparability_warnings(tl, tl_cfg, scratch, sc_cfg)
+
+    tl_ep, tl_ok, tl_norm = read_eval_curve(tl)
+    sc_ep, sc_ok, sc_norm = read_eval_curve(scratch)
+    tl_final, tl_src = final_success(tl, tl_ok)
+    sc_final, sc_src = final_success(scratch, sc_ok)
+    for run, ep, src in ((tl, tl_ep, tl_src), (scratch, sc_ep, sc_src)):
+        if ep[0] != 0:
+            warnings.append(f"'{run.name}' is first evaluated at episode {ep[0]}, not 0")
+        if src != "final_eval":
+            warnings.append(
+                f"'{run.name}' has no final_eval.json (unfinished): its final success is the "
+                f"periodic evaluation at episode {ep[-1]}"
+            )
+    if tl_ep[-1] != sc_ep[-1]:
+        warnings.append(
+            f"the curves end at different episodes ({tl_ep[-1]} vs {sc_ep[-1]}): their areas "
+            "average different spans"
+        )
+    level = threshold * sc_final
+    if sc_final == 0:
+        warnings.append("scratch final success is 0: every run reaches the threshold at once")
+    tl_t = time_to_threshold(tl_ep, tl_ok, level)
+    sc_t = time_to_threshold(sc_ep, sc_ok, level)
+    tl_area, sc_area = area_under_curve(tl_ep, tl_ok), area_under_curve(sc_ep, sc_ok)
+    tl_sh, sc_sh = training_shares(tl), training_shares(scratch)
+    tl_n0, sc_n0 = _none(tl_norm[0]), _none(sc_norm[0])
+    transfer = tl_cfg.get("transfer")
+    return {
+        "tl_run": tl.name,
+        "scratch_run": scratch.name,
+        "env": tl_cfg["env"],
+        "band": tl_cfg["band"],
+        "teacher": transfer.get("teacher") if isinstance(transfer, dict) else None,
+        "threshold": float(threshold),
+        "threshold_success": level,
+        "tl_start_success": float(tl_ok[0]),
+        "tl_start_normalized": tl_n0,
+        "scratch_start_success": float(sc_ok[0]),
+        "scratch_start_normalized": sc_n0,
+        "jumpstart": float(tl_ok[0] - sc_ok[0]),
+        "jumpstart_normalized": None if tl_n0 is None or sc_n0 is None else tl_n0 - sc_n0,
+        "tl_final_success": tl_final,
+        "tl_final_source": tl_src,
+        "scratch_final_success": sc_final,
+        "scratch_final_source": sc_src,
+        "asymptotic_gain": tl_final - sc_final,
+        "tl_time_to_threshold": tl_t,
+        "scratch_time_to_threshold": sc_t,
+        "time_to_threshold_ratio": time_to_threshold_ratio(
+            tl_t, sc_t, first_interval(tl_ep), first_interval(sc_ep)
+        ),
+        "tl_area": tl_area,
+        "scratch_area": sc_area,
+        "transfer_ratio": _ratio(tl_area, sc_area),
+        "tl_violation_share": tl_sh["violation_share"],
+        "scratch_violation_share": sc_sh["violation_share"],
+        "tl_teacher_share": tl_sh["teacher_share"],
+        "tl_episodes": tl_sh["episodes"],
+        "scratch_episodes": sc_sh["episodes"],
+        "warnings": warnings,
+    }
+
+
+# -- tables: one metric per line, TL | scratch | TL vs scratch ----------------------------
+def _f(value, fmt: str = "{:.3f}") -> str:
+    return "-" if value is None else fmt.format(value)
+
+
+def _ttt(value: int | None) -> str:
+    return "never" if value is None else str(value)
+
+
+def _ttt_ratio(row: dict) -> str:
+    ratio = row["time_to_threshold_ratio"]
+    if ratio is None:
+        return "-"
+    tl0, sc0 = row["tl_time_to_threshold"] == 0, row["scratch_time_to_threshold"] == 0
+    bound = ">= " if tl0 and not sc0 else ("<= " if sc0 and not tl0 else "")
+    return f"ratio {bound}{ratio:.2f}"
+
+
+def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
+    """(metric, TL, scratch, TL vs scratch) cells of a comparison row, for every table."""
+    return [
+        (
+            "success at episode 0 (jumpstart)",
+            _f(row["tl_start_success"]),
+            _f(row["scratch_start_success"]),
+            _f(row["jumpstart"], "{:+.3f}"),
+        ),
+        (
+            "normalised success at episode 0",
+            _f(row["tl_start_normalized"]),
+            _f(row["scratch_start_normalized"]),
+            _f(row["jumpstart_normalized"], "{:+.3f}"),
+        ),
+        (
+            "final success (asymptotic)",
+            f"{row['tl_final_success']:.3f} ({row['tl_final_source']})",
+            f"{row['scratch_final_success']:.3f} ({row['scratch_final_source']})",
+            _f(row["asymptotic_gain"], "{:+.3f}"),
+        ),
+        (
+            f"episodes to success >= {row['threshold_success']:.3f} "
+            f"({row['threshold']:g} x scratch final)",
+            _ttt(row["tl_time_to_threshold"]),
+            _ttt(row["scratch_time_to_threshold"]),
+            _ttt_ratio(row),
+        ),
+        (
+            "area under success curve (mean success)",
+            _f(row["tl_area"]),
+            _f(row["scratch_area"]),
+            "transfer ratio " + _f(row["transfer_ratio"], "{:.2f}"),
+        ),
+        (
+            "training episodes over the failure budget",
+            _f(row["tl_violation_share"]),
+            _f(row["scratch_violation_share"]),
+            "-"
+            if row["tl_violation_share"] is None or row["scratch_violation_share"] is None
+            else f"{row['tl_violation_share'] - row['scratch_violation_share']:+.3f}",
+        ),
+        ("teacher share of actions (mean per episode)", _f(row["tl_teacher_share"]), "-", "-"),
+        ("trained episodes", str(row["tl_episodes"]), str(row["scratch_episodes"]), "-"),
+    ]
+
+
+def _headers(row: dict) -> list[str]:
+    return ["metric", f"TL: {row['tl_run']}", f"scratch: {row['scratch_run']}", "TL vs scratch"]
+
+
+def compare_title(row: dict) -> str:
+    return (
+        f"Transfer metrics: {row['tl_run']} vs {row['scratch_run']} ({row['env']} / {row['band']})"
+    )
+
+
+def rich_compare_table(row: dict):
+    from rich.table import Table
+
+    table = Table(title=compare_title(row))
+    for i, header in enumerate(_headers(row)):
+        table.add_column(header, justify="left" if i == 0 else "right")
+    for line in compare_lines(row):
+        table.add_row(*line)
+    return table
+
+
+def markdown_compare_table(row: dict) -> str:
+    lines = ["| " + " | ".join(_headers(row)) + " |", "|---|---|---|---|"]
+    lines += ["| " + " | ".join(cells) + " |" for cells in compare_lines(row)]
+    return "\n".join(lines) + "\n"
+
+
+def latex_compare_table(row: dict) -> str:
+    def tex(cells) -> str:
+        return " & ".join(
+            _latex_escape(c).replace(">=", "$\\geq$").replace("<=", "$\\leq$") for c in cells
+        )
+
+    body = "\n".join(tex(cells) + r" \\" for cells in compare_lines(row))
+    return (
+        "\\begin{table}[t]\n\\centering\n\\small\n"
+        f"\\caption{{{_latex_escape(compare_title(row))}}}\n"
+        "\\begin{tabular}{lrrr}\n\\toprule\n"
+        f"{tex(_headers(row))} \\\\\n\\midrule\n{body}\n"
+        "\\bottomrule\n\\end{tabular}\n\\end{table}\n"
+    )
+
+
+def write_compare_tables(row: dict, out_dir: str | Path, stem: str = "compare") -> list[Path]:
+    """``stem``.json ({"rows": [row]}), .csv (the row), .md and .tex (one metric per line)."""
+    out = Path(out_dir)
+    return [
+        atomic_write_text(out / f"{stem}.json", json.dumps({"rows": [row]}, indent=2) + "\n"),
+        atomic_write_text(out / f"{stem}.csv", csv_table([row])),
+        atomic_write_text(out / f"{stem}.md", markdown_compare_table(row)),
+        atomic_write_text(out / f"{stem}.tex", latex_compare_table(row)),
+    ]
