@@ -1,0 +1,325 @@
+"""``uavtl report``: figures and tables from run folders, numbers checked against the fixtures."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.cli_helpers import run_uavtl
+from tests.report_fixtures import FixtureRun, make_fixture_workdir
+from uavtl_cli.errors import BadInputError
+from uavtl_cli.evaluation.transfer_metrics import compare_runs
+from uavtl_cli.report.build import default_out, write_report
+from uavtl_cli.report.collect import collect_runs, default_d_th
+from uavtl_cli.report.figures import FIGURES, aggregate_curves, failure_bars, moving_average
+from uavtl_cli.report.tables import TABLES
+from uavtl_cli.training.runs import RunDir
+
+FIXTURE_FIGURES = [n for n in FIGURES if n != "fig6_radio_maps_highrise"]
+SUFFIXES = (".md", ".csv", ".tex", ".json")
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """(width, height) from the PNG header; fails unless the file is a PNG."""
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    assert data[12:16] == b"IHDR"
+    return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+
+
+def assert_figure(path: Path) -> None:
+    w, h = png_size(path)
+    assert w >= 500 and h >= 350, (path, w, h)
+    assert path.stat().st_size > 15_000, path  # an empty canvas is a few kB
+
+
+def sd(values) -> float:
+    return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+
+
+@pytest.fixture(scope="module")
+def fixture(tmp_path_factory):
+    work = tmp_path_factory.mktemp("reportwork")
+    runs = make_fixture_workdir(work)
+    result = write_report([work], work / "report", quiet=True)
+    return work, runs, result
+
+
+def rows_of(work: Path, stem: str) -> list[dict]:
+    return json.loads((work / "report" / "tables" / f"{stem}.json").read_text())["rows"]
+
+
+def test_every_figure_and_table_is_written(fixture):
+    work, runs, result = fixture
+    out = work / "report"
+    for name in FIXTURE_FIGURES:
+        assert result["figures"][name] == out / "figures" / f"{name}.png"
+        assert_figure(out / "figures" / f"{name}.png")
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
+        f"{n}.png" for n in FIXTURE_FIGURES
+    )
+    for stem in TABLES:
+        assert [p.suffix for p in result["tables"][stem]] == [".json", ".csv", ".md", ".tex"]
+        for suffix in SUFFIXES:
+            assert (out / "tables" / f"{stem}{suffix}").stat().st_size > 100
+        tex = (out / "tables" / f"{stem}.tex").read_text()
+        assert "\\toprule" in tex and "\\bottomrule" in tex and "±" not in tex
+    assert sorted(result["runs"]) == sorted(r.name for r in runs)
+
+
+def test_figure_6_is_skipped_without_checkpoints(fixture):
+    work, _, result = fixture
+    assert "checkpoint" in result["skipped"]["fig6_radio_maps_highrise"]
+    index = (work / "report" / "index.md").read_text()
+    line = next(li for li in index.splitlines() if "fig6_radio_maps_highrise" in li)
+    assert "skipped" in line and "checkpoint" in line
+    for name in FIXTURE_FIGURES:
+        assert f"(figures/{name}.png)" in index
+    for stem in TABLES:
+        assert f"tables/{stem}.md" in index
+    assert "highrise-robust-s2" in index and "unfinished" in index  # the note
+
+
+def _truth(runs: list[FixtureRun], **match) -> list[FixtureRun]:
+    return [r for r in runs if all(getattr(r, k) == v for k, v in match.items())]
+
+
+def test_final_success_table_matches_fixture_numbers(fixture):
+    work, runs, _ = fixture
+    rows = rows_of(work, "final_success")
+    finished = [r for r in runs if r.finished and r.ablation in ("-", "full")]
+    keys = {(r.env, r.band, r.kind, r.algo, r.d_th) for r in finished}
+    assert len(rows) == len(keys) == 2 * 2 * 3 + 2  # envs x algos x kinds, plus the d_th sweep
+    for row in rows:
+        group = _truth(
+            finished,
+            env=row["env"],
+            band=row["band"],
+            kind=row["kind"],
+            algo=row["algo"],
+            d_th=row["d_th"],
+        )
+        assert row["n_seeds"] == len(group) and row["seeds"] == sorted(r.seed for r in group)
+        for key in ("success_rate", "normalized_success", "violation_rate", "mean_steps"):
+            values = [r.final[key] for r in group]
+            assert row[f"{key}_mean"] == pytest.approx(np.mean(values), abs=1e-12)
+            assert row[f"{key}_sd"] == pytest.approx(sd(values), abs=1e-12)
+        train = [r.episodes["violation"].mean() for r in group]
+        assert row["train_violation_mean"] == pytest.approx(np.mean(train), abs=1e-12)
+        assert row["train_violation_sd"] == pytest.approx(sd(train), abs=1e-12)
+    # the unfinished seed 2 is left out; the markdown shows mean ± SD
+    hr = next(
+        r
+        for r in rows
+        if (r["env"], r["kind"], r["algo"], r["d_th"]) == ("highrise", "teacher", "robust", 10)
+    )
+    assert hr["seeds"] == [0, 1]
+    md = (work / "report" / "tables" / "final_success.md").read_text()
+    assert f"{hr['success_rate_mean']:.3f} ± {hr['success_rate_sd']:.3f}" in md
+
+
+def test_transfer_tables_pair_runs_and_match_compare_runs(fixture):
+    work, runs, _ = fixture
+    pairs = rows_of(work, "transfer_pairs")
+    transfers = _truth(runs, kind="transfer")
+    assert sorted(p["run"] for p in pairs) == sorted(r.name for r in transfers)
+    for p in pairs:
+        t = next(r for r in transfers if r.name == p["run"])
+        assert p["scratch_run"] == f"{t.env}-{t.algo}-mm-s{t.seed}"  # same env, algo, seed
+        expected = compare_runs(
+            RunDir(work / "runs" / t.name), RunDir(work / "runs" / p["scratch_run"]), 0.9
+        )
+        for key in ("jumpstart", "transfer_ratio", "tl_area", "asymptotic_gain"):
+            assert p[key] == pytest.approx(expected[key], abs=1e-12), key
+    summary = rows_of(work, "transfer_metrics")
+    row = next(
+        r for r in summary if (r["env"], r["algo"], r["ablation"]) == ("urban", "dueling", "full")
+    )
+    mine = [
+        p for p in pairs if (p["env"], p["algo"], p["ablation"]) == ("urban", "dueling", "full")
+    ]
+    assert row["n_seeds"] == len(mine) == 2
+    ratios = [p["transfer_ratio"] for p in mine]
+    assert row["transfer_ratio_mean"] == pytest.approx(np.mean(ratios), abs=1e-12)
+    assert row["transfer_ratio_sd"] == pytest.approx(sd(ratios), abs=1e-12)
+
+
+def test_ablation_table_compares_with_full_runs_of_the_same_seed(fixture):
+    work, runs, _ = fixture
+    (row,) = rows_of(work, "ablations")
+    assert (row["env"], row["algo"], row["ablation"], row["n_seeds"]) == (
+        "highrise",
+        "robust",
+        "no weights",
+        2,
+    )
+    abl = {r.seed: r for r in runs if r.ablation == "no weights"}
+    full = {
+        r.seed: r
+        for r in _truth(runs, kind="transfer", env="highrise", algo="robust")
+        if r.ablation == "full"
+    }
+    assert row["full_runs"] == [full[s].name for s in sorted(abl)]
+    diffs = [abl[s].final["success_rate"] - full[s].final["success_rate"] for s in sorted(abl)]
+    assert row["delta_success_rate_mean"] == pytest.approx(np.mean(diffs), abs=1e-12)
+    assert row["delta_success_rate_sd"] == pytest.approx(sd(diffs), abs=1e-12)
+    assert row["full_success_rate_mean"] == pytest.approx(
+        np.mean([full[s].final["success_rate"] for s in abl]), abs=1e-12
+    )
+
+
+def test_failure_bars_average_finished_teachers_over_seeds(fixture):
+    work, runs, _ = fixture
+    infos, _, _ = collect_runs([work])
+    bars = failure_bars(infos, lambda env: default_d_th(env, infos))
+    assert set(bars) == {(e, a) for e in ("highrise", "urban") for a in ("robust", "dueling")}
+    for (env, algo), (mean, band, n) in bars.items():
+        group = _truth(runs, env=env, algo=algo, kind="teacher", d_th=10, finished=True)
+        values = [r.episodes["failures"].mean() for r in group]
+        assert n == len(values) == 2  # the unfinished highrise seed 2 is left out
+        assert mean == pytest.approx(np.mean(values)) and band == pytest.approx(sd(values))
+
+
+def test_curve_helpers():
+    y = np.arange(10, dtype=float)
+    ma = moving_average(y, 3)
+    assert ma[:3] == pytest.approx([0.0, 0.5, 1.0])
+    assert ma[3:] == pytest.approx(np.convolve(y, np.ones(3) / 3, mode="valid")[1:])
+    x, mean, band, n = aggregate_curves(
+        [(np.array([0, 50, 100]), np.array([0.1, 0.5, 0.7])), (np.array([0, 50]), [0.3, 0.7])]
+    )
+    assert list(x) == [0, 50, 100] and list(n) == [2, 2, 1]
+    assert mean == pytest.approx([0.2, 0.6, 0.7])
+    assert band == pytest.approx([np.std([0.1, 0.3], ddof=1), np.std([0.5, 0.7], ddof=1), 0.0])
+
+
+def test_subset_skips_what_it_cannot_show_and_cleans_stale_files(fixture, tmp_path):
+    work, _, _ = fixture
+    out = tmp_path / "rep"
+    write_report([work], out, quiet=True)
+    teachers = [
+        work / "runs" / f"{e}-{a}-s{s}"
+        for e in ("highrise", "urban")
+        for a in ("robust", "dueling")
+        for s in (0, 1)
+    ]
+    result = write_report(teachers, out, quiet=True)
+    assert set(result["figures"]) == {
+        "fig1_success_vs_episode",
+        "fig2_training_failures",
+        "fig3_return_vs_episode",
+    }
+    assert "two or more values of d_th" in result["skipped"]["fig4_dth_effect"]
+    assert "transfer" in result["skipped"]["fig5_transfer_success"]
+    assert set(result["tables"]) == {"final_success"}
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
+        f"{n}.png" for n in result["figures"]
+    )
+    assert not (out / "tables" / "ablations.md").exists()  # stale file of the first report
+    assert len(rows_of_dir(out, "final_success")) == 4
+    assert default_out([work]) == work / "report"
+    assert default_out([work / "runs"]) == work / "report"
+    assert default_out(teachers[:1]) == Path("report")
+
+
+def rows_of_dir(out: Path, stem: str) -> list[dict]:
+    return json.loads((out / "tables" / f"{stem}.json").read_text())["rows"]
+
+
+def test_bad_input_raises_one_line(tmp_path):
+    with pytest.raises(BadInputError, match="no such run folder"):
+        write_report([tmp_path / "missing"], tmp_path / "out")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BadInputError, match="neither a run folder"):
+        write_report([tmp_path / "empty"], tmp_path / "out")
+    (tmp_path / "w" / "runs").mkdir(parents=True)
+    with pytest.raises(BadInputError, match="no runs in"):
+        write_report([tmp_path / "w"], tmp_path / "out")
+
+
+def test_cli_report_and_bad_input(fixture, tmp_path):
+    work, _, _ = fixture
+    copy = tmp_path / "w"
+    shutil.copytree(work / "runs", copy / "runs")
+    res = run_uavtl("report", str(copy), workdir=copy, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "wrote 5 figures and 4 tables" in res.stdout and "skipped fig6" in res.stdout
+    for name in FIXTURE_FIGURES:
+        assert_figure(copy / "report" / "figures" / f"{name}.png")
+    assert (copy / "report" / "index.md").is_file()
+    for bad in (tmp_path / "nowhere", tmp_path / "w" / "report"):
+        res = run_uavtl("report", str(bad), workdir=copy, timeout=60)
+        assert res.returncode == 2
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+
+
+# -- figure 6 from one real (tiny) training run ------------------------------------------------
+SCENARIO = {
+    "name": "highrise",  # a tiny city under the name figure 6 looks for
+    "area_m": 200.0,
+    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
+    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
+    "map": {"samples": 200},
+    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
+    "evaluation": {"episodes": 40},
+}
+SMALL = {
+    "algo": "robust",
+    "episodes": 6,
+    "checkpoint_every": 6,
+    "eval_every": 3,
+    "eval_starts": 8,
+    "final_eval_episodes": 10,
+    "learning_starts": 40,
+    "n_step": 3,
+    "batch_size": 16,
+    "robust": {
+        "q_hidden": [16, 16],
+        "policy_hidden": [32, 16],
+        "init_steps": 20,
+        "replay_size": 2000,
+    },
+}
+
+
+def test_figure_6_from_a_real_run(tmp_path):
+    from uavtl_cli.config.scenario import resolve
+    from uavtl_cli.config.training import resolve_training
+    from uavtl_cli.training.api import run_training
+
+    work = tmp_path / "w"
+    teacher = RunDir(work / "runs" / "t")
+    run_training(
+        teacher,
+        resolve(SCENARIO, "test"),
+        resolve_training(SMALL, "test"),
+        "sub6",
+        "cpu",
+        True,
+        False,
+    )
+    result = write_report([work], work / "report", quiet=True)
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    assert any("teacher t flown at mmwave" in n for n in result["notes"])
+    # a (copied) mmwave transfer run is preferred for the mmwave panel
+    shutil.copytree(teacher.root, work / "runs" / "tl")
+    cfg_path = work / "runs" / "tl" / "config.yaml"
+    cfg = yaml.safe_load(cfg_path.read_text())
+    cfg["band"] = "mmwave"
+    cfg["transfer"] = {
+        "teacher": "t",
+        "teacher_algo": "robust",
+        "weights": True,
+        "advice": True,
+        "prefill": True,
+    }
+    cfg_path.write_text(yaml.safe_dump(cfg))
+    result = write_report([work], work / "report", quiet=True)
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    assert not any("flown at mmwave" in n for n in result["notes"])

@@ -1,0 +1,46 @@
+"""``uavtl report``: every figure and table regenerated from existing run folders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from uavtl_cli.cli.common import console, workdir_option
+
+
+@click.command("report")
+@click.argument("paths", nargs=-1, type=click.Path(path_type=Path), metavar="[RUN_OR_FOLDER]...")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Report folder [default: WORKDIR/report for one work directory, else ./report].",
+)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@workdir_option
+def report(paths, out_dir, quiet, workdir):
+    """Regenerate the paper's figures and tables from run folders, without training.
+
+    Each RUN_OR_FOLDER is a run folder (WORKDIR/runs/NAME), a runs/ folder or a work directory;
+    with none, the runs of --workdir. Writes figures/*.png, tables/*.{md,csv,tex,json} and
+    index.md, which says what each figure and table shows and what was skipped and why.
+
+    \b
+    Examples:
+      uavtl report uavtl-work
+      uavtl report uavtl-work/runs/run1 uavtl-work/runs/run2 --out my-report
+    """
+    from uavtl_cli.report.build import default_out, write_report
+
+    given = list(paths) or [Path(workdir)]
+    out = out_dir or default_out(given)
+    result = write_report(given, out, None if paths else Path(workdir), quiet=quiet)
+    n_tables = len(result["tables"])
+    console().print(
+        f"{len(result['runs'])} runs: wrote {len(result['figures'])} figures and {n_tables} "
+        f"tables to {result['out']} (index: {result['index']})"
+    )
+    for name, reason in result["skipped"].items():
+        console().print(f"skipped {name}: {reason}")
