@@ -42,11 +42,16 @@ class Agent(Policy):
             cfg["discount"],
             eta=cfg["priority_eta"],
             alpha_p=cfg["priority_alpha"],
+            constraint_discount=self.constraint_discount(),
         )
         self.episode = 0  # episodes finished
         self.global_step = 0
         self.updates = 0
         self.name = self.algo
+
+    def constraint_discount(self) -> float:
+        """The discount of the constraint cost d (the robust agent may count failures)."""
+        return self.cfg["discount"]
 
     # -- training interface --------------------------------------------------------------
     def progress(self) -> float:

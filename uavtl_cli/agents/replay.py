@@ -66,6 +66,7 @@ class Batch:
     discount: np.ndarray  # alpha^k, the bootstrap discount
     eps: np.ndarray  # the episode's eps' (robust agent)
     weight: np.ndarray  # importance-sampling weight
+    discount_d: np.ndarray  # the constraint's bootstrap discount alpha_d^k
 
 
 class NStepPrioritizedReplay:
@@ -80,6 +81,7 @@ class NStepPrioritizedReplay:
         "next_obs",
         "done",
         "discount",
+        "discount_d",
         "eps",
         "episode",
         "td",
@@ -94,8 +96,12 @@ class NStepPrioritizedReplay:
         eta: float = 0.9,
         alpha_p: float = 0.6,
         eps_priority: float = 1e-3,
+        constraint_discount: float | None = None,
     ):
         self.capacity, self.n_step, self.gamma = capacity, n_step, discount
+        # The constraint cost d may have its own discount (1.0: failures are counted, as the
+        # per-episode budget counts them); by default it shares the cost's.
+        self.gamma_d = discount if constraint_discount is None else constraint_discount
         self.eta, self.alpha_p, self.eps_priority = eta, alpha_p, eps_priority
         self.obs = np.zeros((capacity, obs_dim), np.float32)
         self.next_obs = np.zeros((capacity, obs_dim), np.float32)
@@ -105,6 +111,7 @@ class NStepPrioritizedReplay:
         self.reward = np.zeros(capacity)
         self.done = np.zeros(capacity)
         self.discount = np.zeros(capacity)
+        self.discount_d = np.zeros(capacity)
         self.eps = np.zeros(capacity)
         self.episode = np.full(capacity, -1, np.int64)
         self.td = np.zeros(capacity)
@@ -152,27 +159,24 @@ class NStepPrioritizedReplay:
 
     def _emit(self, eps: float, episode: int) -> None:
         c = d = r = 0.0
-        g = 1.0
+        g = gd = 1.0
         for _, _, ci, di, ri, _, _, _ in self.window:
             c += g * ci
-            d += g * di
+            d += gd * di
             r += g * ri
             g *= self.gamma
+            gd *= self.gamma_d
         obs, action = self.window[0][0], self.window[0][1]
         next_obs, terminal = self.window[-1][5], self.window[-1][6]
         if self.window[0][7]:
-            self._store(obs, action, c, d, r, next_obs, float(terminal), g, eps, episode)
+            self._store(obs, action, c, d, r, next_obs, float(terminal), (g, gd), eps, episode)
         self.window.pop(0)
 
     def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode) -> None:
         i = self.pos
         self.obs[i], self.action[i], self.cost[i], self.constraint[i] = obs, action, c, d
-        self.reward[i], self.next_obs[i], self.done[i], self.discount[i] = (
-            r,
-            next_obs,
-            done,
-            discount,
-        )
+        self.reward[i], self.next_obs[i], self.done[i] = r, next_obs, done
+        self.discount[i], self.discount_d[i] = discount
         self.eps[i], self.episode[i], self.td[i] = eps, episode, self.max_td
         self.tree.update(np.array([i]), np.array([self._priority(self.max_td)]))
         self.pos = (i + 1) % self.capacity
@@ -203,6 +207,7 @@ class NStepPrioritizedReplay:
             self.discount[idx],
             self.eps[idx],
             weight,
+            self.discount_d[idx],
         )
 
     def update_td(self, idx: np.ndarray, td: np.ndarray) -> None:
@@ -248,7 +253,8 @@ class NStepPrioritizedReplay:
     def load_state_dict(self, state: dict) -> None:
         size = int(state["size"])
         for f in self.FIELDS:
-            getattr(self, f)[:size] = state[f]
+            # checkpoints made before discount_d existed shared one discount
+            getattr(self, f)[:size] = state[f] if f in state else state["discount"]
         self.pos, self.size, self.max_td = int(state["pos"]), size, float(state["max_td"])
         self.tree.tree[:] = state["tree"]
         self.window = [tuple(w) for w in state["window"]]

@@ -55,7 +55,7 @@ class RobustDDQN(Agent):
         self.policy_opt = torch.optim.Adam(
             self.policy.parameters(), lr=rc["policy_lr"], foreach=True
         )
-        self.q_t0 = float(stopping_time_value(0, world.max_steps, cfg["discount"]))
+        self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
@@ -64,6 +64,11 @@ class RobustDDQN(Agent):
         self.q_c_target = copy.deepcopy(self.q_c)
         self.q_d_target = copy.deepcopy(self.q_d)
         self.policy_target = copy.deepcopy(self.policy)
+
+    def constraint_discount(self) -> float:
+        # None (and configs made before the key existed): d shares the cost's discount.
+        gamma_d = self.cfg["robust"].get("constraint_discount")
+        return self.cfg["discount"] if gamma_d is None else gamma_d
 
     # -- initialisation ------------------------------------------------------------------
     def distance_seeking_probs(self, pos_m: np.ndarray, temperature_m: float) -> np.ndarray:
@@ -156,6 +161,7 @@ class RobustDDQN(Agent):
         act = torch.as_tensor(b.action, device=self.device)
         eps = self.tensor(b.eps).double()
         keep = self.tensor(b.discount * (1.0 - b.done))
+        keep_d = self.tensor(b.discount_d * (1.0 - b.done))
         n = obs.shape[0]
         with torch.no_grad():
             pi_b = self.policy_target.probs(torch.cat([obs, nxt])).double()  # baseline pi_B
@@ -167,7 +173,7 @@ class RobustDDQN(Agent):
             pi_next = pi_next.float()
             q_c_next = self.cost_q(nxt, target=True, prior=prior_next)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next).sum(1)
-            y_d = self.tensor(b.constraint) + keep * (pi_next * self.q_d_target(nxt)).sum(1)
+            y_d = self.tensor(b.constraint) + keep_d * (pi_next * self.q_d_target(nxt)).sum(1)
         q_c_all, q_d_all = self.cost_q(obs), self.q_d(obs)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]

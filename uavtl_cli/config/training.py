@@ -80,6 +80,15 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             1.0,
         ),
+        "constraint_discount": Field(
+            "float",
+            None,
+            "discount of the failures d in Q_D, its n-step sums and Q_T (null = alpha; 1.0 counts "
+            "failures as the per-episode budget does)",
+            0.0,
+            1.0,
+            nullable=True,
+        ),
         "q_c_residual": Field(
             "bool", True, "Q_C = network + free-space cost-to-go (the network learns the rest)"
         ),
