@@ -1,0 +1,84 @@
+"""Reproduction profiles: how many episodes, seeds and evaluation episodes a sweep uses.
+
+``quick`` is sized so the whole grid (three cities, one seed, the d_th sweep) finishes in about
+20 minutes on a 2-core machine (docs/reproduce.md gives the measurements behind the numbers);
+``paper`` uses the paper's 5000 training episodes and 500 evaluation episodes on 3 seeds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from uavtl_cli.errors import BadInputError
+
+# The one number to change to make the quick profile longer or shorter: training episodes of
+# every run (teachers, scratch baselines, transfers and the d_th sweep). With the sweep at the
+# same length, its d_th = 10 point is the teacher itself (no extra run).
+QUICK_EPISODES = 150
+QUICK_SWEEP_EPISODES = QUICK_EPISODES
+
+PAPER_ENVS = ("urban", "dense_urban", "highrise")
+ALGOS = ("robust", "dueling")
+
+# Transfer options of every transfer run (spec 10; uavtl_cli.transfer.api.run_transfer).
+TRANSFER_OPTIONS = {
+    "noise_std": 0.1,
+    "theta_m": 20.0,
+    "weights": True,
+    "advice": True,
+    "prefill": True,
+    "allow_city_mismatch": False,
+}
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Everything of a sweep that is not the list of cities and seeds."""
+
+    name: str
+    episodes: int  # teachers, scratch baselines and transfer runs
+    sweep_episodes: int  # the d_th sweep runs
+    eval_episodes: int  # the final evaluation of every run and the evaluation tables
+    seeds: int = 1
+    envs: tuple[str, ...] = PAPER_ENVS
+    algos: tuple[str, ...] = ALGOS
+    sweep_env: str = "highrise"  # the d_th sweep runs only when this city is in the sweep
+    sweep_d_th: tuple[int, ...] = (0, 5, 10, 20)
+    # training-config keys (docs/training.md) shared by every run of the profile
+    training: dict = field(default_factory=dict)
+    transfer: dict = field(default_factory=lambda: dict(TRANSFER_OPTIONS))
+
+
+PROFILES: dict[str, Profile] = {
+    "quick": Profile(
+        name="quick",
+        episodes=QUICK_EPISODES,
+        sweep_episodes=QUICK_SWEEP_EPISODES,
+        eval_episodes=500,
+        seeds=1,
+        training={"checkpoint_every": 10, "eval_every": 25, "eval_starts": 100},
+    ),
+    "paper": Profile(
+        name="paper",
+        episodes=5000,
+        sweep_episodes=5000,
+        eval_episodes=500,
+        seeds=3,
+        training={"checkpoint_every": 50, "eval_every": 100, "eval_starts": 100},
+    ),
+}
+
+
+def get_profile(name: str | Profile) -> Profile:
+    """A profile by name (or the profile itself, for tests and library callers)."""
+    if isinstance(name, Profile):
+        return name
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise BadInputError(
+            f"unknown profile '{name}' (choose from {', '.join(PROFILES)})"
+        ) from None
+
+
+__all__ = ["PROFILES", "QUICK_EPISODES", "TRANSFER_OPTIONS", "Profile", "get_profile"]
