@@ -348,7 +348,21 @@ def test_hash_ignores_non_map_keys(small_cfg, map_file, key, value):
         node = node[part]
     assert node == value
     assert config_hash(cfg2) == config_hash(small_cfg)
-    assert ensure_city_map(cfg2, map_file, list(BANDS))[1] == "reused"
+    city, what = ensure_city_map(cfg2, map_file, list(BANDS))
+    # reused, and the caller's settings outside the map sections apply, not the builder's
+    assert what == "reused" and city.cfg == cfg2
+
+
+def test_reused_map_takes_the_callers_failure_budget(small_cfg, map_file):
+    """A d_th sweep reuses one map file: each run's world must see its own budget."""
+    from uavtl_cli.sim.world import world_from_city
+
+    ensure_city_map(small_cfg, map_file, list(BANDS))
+    for budget in (0, 3, 10):
+        cfg = with_overrides(small_cfg, {"mission.failure_budget": budget})
+        city, what = ensure_city_map(cfg, map_file, list(BANDS))
+        assert what == "reused"
+        assert world_from_city(city, "sub6").failure_budget == budget
 
 
 @pytest.mark.parametrize(

@@ -174,7 +174,9 @@ def _read_open(f, path: Path, cfg: dict | None, bands: Sequence[str] | None) -> 
     missing = [b for b in wanted if b not in present]
     if missing:
         raise CacheError(f"{path}: band(s) {', '.join(missing)} not in this file")
-    city = CityMap(stored_cfg, stored_hash, buildings, sites, no_fly)
+    # The hash covers only the map sections: the caller's mission and evaluation (d_th, say)
+    # are its own, not those of whoever built the file.
+    city = CityMap(stored_cfg if cfg is None else cfg, stored_hash, buildings, sites, no_fly)
     for name in wanted:
         g = f[f"bands/{name}"]
         arrays = {}
