@@ -19,6 +19,7 @@ from uavtl_cli.training.loop import Trainer, make_agent
 from uavtl_cli.training.runs import RunDir
 from uavtl_cli.transfer.advice import AdvisedTrainer, teacher_states
 from uavtl_cli.transfer.api import learner_config
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 from uavtl_cli.transfer.weights import transfer_weights
 
 SMALL = {
@@ -282,7 +283,11 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
     assert config["band"] == "mmwave" and config["training"]["algo"] == algo
     t = config["transfer"]
     assert t["teacher"] == f"{algo}-sub6" and t["teacher_algo"] == algo
-    assert t["noise_std"] == 0.1 and t["theta_m"] == 20.0 and t["prefill_episodes"] == 20
+    assert (
+        t["noise_std"] == DEFAULT_TRANSFER["noise_std"]
+        and t["theta_m"] == 20.0
+        and t["prefill_episodes"] == 20
+    )
     assert t["weights"] and t["advice"] and t["prefill"]
     assert (run / "final_eval.json").is_file()
     with (run / "metrics" / "episodes.csv").open() as f:

@@ -9,6 +9,7 @@ import click
 from uavtl_cli.cli.common import console, workdir_option
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, resolve_device
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 
 
 @click.command("transfer")
@@ -26,9 +27,9 @@ from uavtl_cli.training.api import prepare_run, resolve_device
 @click.option(
     "--noise-std",
     type=click.FloatRange(min=0.0),
-    default=0.1,
+    default=DEFAULT_TRANSFER["noise_std"],
     show_default=True,
-    help="sigma of the noise added to the teacher's weights.",
+    help="sigma of the noise added to the teacher's weights (spec 10: 0.1, docs/transfer.md).",
 )
 @click.option(
     "--theta",

@@ -19,19 +19,9 @@ from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.world import World, sample_starts
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 from uavtl_cli.transfer.memory import KnownSpaceMemory
 from uavtl_cli.transfer.weights import transfer_weights
-
-DEFAULT_TRANSFER = {
-    "noise_std": 0.1,
-    "theta_m": 20.0,
-    "weights": True,
-    "advice": True,
-    "prefill": True,
-    "prefill_episodes": 250,
-    "memory_capacity": 200_000,
-    "teacher_transitions": True,
-}
 
 
 def teacher_states(teacher: Agent, world: World, episodes: int, seed: int) -> np.ndarray:

@@ -12,7 +12,8 @@ from pathlib import Path
 from uavtl_cli.config.scenario import config_hash
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.runs import RunDir
-from uavtl_cli.transfer.advice import DEFAULT_TRANSFER, AdvisedTrainer
+from uavtl_cli.transfer.advice import AdvisedTrainer
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 
 TEACHER_BAND = "sub6"
 
