@@ -42,10 +42,12 @@ TINY = Profile(
     envs=("tiny",),
     sweep_env="tiny",
     sweep_d_th=(0, 10),  # 10 is the scenario's d_th: that point is the teacher itself
+    ablations=(),  # test_graph_dependencies_and_names adds them
     training=TRAIN,
     transfer={**TRANSFER_OPTIONS, "prefill_episodes": 10},
 )
 SCENARIOS = {"tiny": resolve(SCENARIO, "test")}
+TINY_ABLATIONS = ("weights", "advice", "prefill")
 
 
 def _jobs(profile: Profile = TINY, seeds: int = 1) -> list[Job]:
@@ -87,7 +89,8 @@ def fake_execute(job: Job, workdir: Path) -> dict:
 
 
 def test_graph_dependencies_and_names():
-    jobs = {j.id: j for j in _jobs(seeds=2)}
+    with_ablations = Profile(**{**TINY.__dict__, "ablations": TINY_ABLATIONS})
+    jobs = {j.id: j for j in _jobs(with_ablations, seeds=2)}
     order = list(jobs)
     for job in jobs.values():  # dependency order
         assert all(order.index(d) < order.index(job.id) for d in job.deps), job.id
@@ -103,18 +106,29 @@ def test_graph_dependencies_and_names():
     sweep = jobs["train:tiny-dueling-dth0-s0"]
     assert sweep.config["scenario"]["mission"]["failure_budget"] == 0
     assert "train:tiny-dueling-dth10-s0" not in jobs
+    # ablations: one transfer option off each, robust teachers only
+    no_weights = jobs["transfer:tiny-robust-tl-no-weights-s0"]
+    assert no_weights.deps == ("train:tiny-robust-sub6-s0",)
+    assert no_weights.config["transfer"]["weights"] is False
+    assert no_weights.config["training"]["robust"]["init_steps"] > 0  # no weights: own init
+    assert jobs["transfer:tiny-robust-tl-no-advice-s1"].config["transfer"]["advice"] is False
+    assert jobs["transfer:tiny-robust-tl-no-prefill-s1"].config["transfer"]["prefill"] is False
+    assert not any(j.startswith("transfer:tiny-dueling-tl-no-") for j in jobs)
+    ablations = {f"transfer:tiny-robust-tl-no-{o}-s{s}" for o in TINY_ABLATIONS for s in (0, 1)}
     ev = jobs["eval:tiny-mmwave-dth10"]
     assert set(ev.deps) == {
         "city:tiny",
         *(f"train:tiny-{a}-mmwave-scratch-s{s}" for a in ("robust", "dueling") for s in (0, 1)),
         *(f"transfer:tiny-{a}-tl-s{s}" for a in ("robust", "dueling") for s in (0, 1)),
+        *ablations,
     }
     assert set(jobs["eval:tiny-sub6-dth0"].config["runs"]) == {
         f"tiny-{a}-dth0-s{s}" for a in ("robust", "dueling") for s in (0, 1)
     }
     report = jobs["report:report"]
     assert set(report.deps) == {j for j in jobs if j.startswith("eval:")}
-    assert len(report.config["runs"]) == 2 * 2 * 4  # algos x seeds x (teacher, scratch, tl, dth0)
+    # algos x seeds x (teacher, scratch, tl, dth0) + the robust ablations
+    assert len(report.config["runs"]) == 2 * 2 * 4 + len(ablations)
     prio = priorities(list(jobs.values()))  # teachers lead a longer chain than baselines
     assert prio["train:tiny-robust-sub6-s0"] > prio["train:tiny-robust-mmwave-scratch-s0"]
     assert build_graph(TINY, scenarios=SCENARIOS) == build_graph(TINY, scenarios=SCENARIOS)

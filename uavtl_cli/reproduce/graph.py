@@ -3,7 +3,8 @@ tables -> report, with the scratch baselines and the d_th sweep beside them.
 
 Run names are readable and deterministic, so a second ``uavtl reproduce`` finds the first one's
 folders: ``{env}-{algo}-sub6-s{seed}`` (teacher), ``{env}-{algo}-mmwave-scratch-s{seed}``,
-``{env}-{algo}-tl-s{seed}`` (transfer) and ``{env}-{algo}-dth{d}-s{seed}`` (sweep).
+``{env}-{algo}-tl-s{seed}`` (transfer), ``{env}-{algo}-tl-no-{option}-s{seed}`` (an ablation:
+weights, advice or prefill off) and ``{env}-{algo}-dth{d}-s{seed}`` (sweep).
 """
 
 from __future__ import annotations
@@ -84,6 +85,20 @@ def build_graph(
         cost = cfg["episodes"] * _EPISODE_COST[cfg["algo"]]
         return Job(f"train:{name}", "train", f"runs/{name}", config, (city_id,), cost)
 
+    def transfer_job(name, env, scenario, teacher: Job, cfg, off: str | None = None) -> Job:
+        options = {**plain(prof.transfer), **({off: False} if off else {})}
+        learner = learner_config(cfg, {}, bool(options.get("weights", True)))
+        config = {
+            "env": env,
+            "band": "mmwave",
+            "teacher": teacher.name,
+            "scenario": scenario,
+            "training": plain(learner),
+            "transfer": options,
+        }
+        cost = cfg["episodes"] * _EPISODE_COST[cfg["algo"]] * 1.2
+        return Job(f"transfer:{name}", "transfer", f"runs/{name}", config, (teacher.id,), cost)
+
     def grouped(env: str, band: str, d_th: int, scenario: dict, job: Job, city_id: str) -> None:
         group = groups.setdefault((env, band, d_th), {"scenario": scenario, "ids": [city_id]})
         if job.id not in group["ids"]:
@@ -109,27 +124,22 @@ def build_graph(
                 )
                 add(scratch)
                 grouped(env, "mmwave", d_default, scenario, scratch, city_id)
-                name = f"{env}-{algo}-tl-s{seed}"
-                learner = learner_config(cfg, {}, bool(prof.transfer.get("weights", True)))
-                transfer = Job(
-                    f"transfer:{name}",
-                    "transfer",
-                    f"runs/{name}",
-                    {
-                        "env": env,
-                        "band": "mmwave",
-                        "teacher": teacher.name,
-                        "scenario": scenario,
-                        "training": plain(learner),
-                        "transfer": plain(prof.transfer),
-                    },
-                    (teacher.id,),
-                    cfg["episodes"] * _EPISODE_COST[algo] * 1.2,
-                )
+                transfer = transfer_job(f"{env}-{algo}-tl-s{seed}", env, scenario, teacher, cfg)
                 add(transfer)
                 grouped(env, "mmwave", d_default, scenario, transfer, city_id)
                 if env != prof.sweep_env:
                     continue
+                for option in prof.ablations if algo in prof.ablation_algos else ():
+                    ablation = transfer_job(
+                        f"{env}-{algo}-tl-no-{option}-s{seed}",
+                        env,
+                        scenario,
+                        teacher,
+                        cfg,
+                        off=option,
+                    )
+                    add(ablation)
+                    grouped(env, "mmwave", d_default, scenario, ablation, city_id)
                 for d in prof.sweep_d_th:
                     sweep_scenario = plain(with_overrides(scenario, {"mission.failure_budget": d}))
                     sweep_cfg = tcfg(algo, prof.sweep_episodes, seed)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 
 # The one number to change to make the quick profile longer or shorter: training episodes of
 # every run (teachers, scratch baselines, transfers and the d_th sweep). With the sweep at the
@@ -22,11 +23,7 @@ ALGOS = ("robust", "dueling")
 
 # Transfer options of every transfer run (spec 10; uavtl_cli.transfer.api.run_transfer).
 TRANSFER_OPTIONS = {
-    "noise_std": 0.1,
-    "theta_m": 20.0,
-    "weights": True,
-    "advice": True,
-    "prefill": True,
+    **{k: DEFAULT_TRANSFER[k] for k in ("noise_std", "theta_m", "weights", "advice", "prefill")},
     "allow_city_mismatch": False,
 }
 
@@ -44,6 +41,9 @@ class Profile:
     algos: tuple[str, ...] = ALGOS
     sweep_env: str = "highrise"  # the d_th sweep runs only when this city is in the sweep
     sweep_d_th: tuple[int, ...] = (0, 5, 10, 20)
+    # transfer ablations (one option off each), on the sweep city, for these teachers
+    ablations: tuple[str, ...] = ("weights", "advice", "prefill")
+    ablation_algos: tuple[str, ...] = ("robust",)
     # training-config keys (docs/training.md) shared by every run of the profile
     training: dict = field(default_factory=dict)
     transfer: dict = field(default_factory=lambda: dict(TRANSFER_OPTIONS))
