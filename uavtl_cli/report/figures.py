@@ -153,7 +153,7 @@ def fig_success_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str], 
         ax.set_xlabel("training episode")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
     axes[0].set_ylabel("success rate (greedy evaluation)")
     fig.suptitle(
         "Teacher training at sub6: robust vs Dueling DDQN\n(mean and 1-SD band over seeds)",
@@ -249,7 +249,7 @@ def fig_return_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str], i
         ax.set_title(f"{env} / sub6, d_th = {d_th_of(env)}")
         ax.set_xlabel("training episode")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
     axes[0].set_ylabel(f"return ({SMOOTH_EPISODES}-episode moving average)")
     fig.suptitle(
         "Cumulative reward during training at sub6\n(mean and 1-SD band over seeds)", fontsize=11
@@ -348,7 +348,7 @@ def fig_transfer_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str],
         ax.set_xlabel("training episode at mmwave")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="best", fontsize=8, framealpha=0.85)
     axes[0].set_ylabel("success rate (greedy evaluation)")
     fig.suptitle(
         "Transfer learning to mmWave vs training from scratch\n(mean and 1-SD band over seeds)",
@@ -489,6 +489,7 @@ def plot_radio_paths(city, panels: list[tuple], path: Path) -> Path:
         1, len(panels), figsize=(6.0 * len(panels), 5.4), constrained_layout=True, squeeze=False
     )
     area = float(city.cfg["area_m"])
+    p_th = float(city.cfg["map"]["outage_threshold"])  # a failure cell: P_out >= p_th
     ext = (0.0, city.nx * city.cell_size_m, 0.0, city.ny * city.cell_size_m)
     cx = (np.arange(city.nx) + 0.5) * city.cell_size_m
     cy = (np.arange(city.ny) + 0.5) * city.cell_size_m
@@ -500,7 +501,7 @@ def plot_radio_paths(city, panels: list[tuple], path: Path) -> Path:
         fig.colorbar(im, ax=ax, label="mean SINR [dB]", shrink=0.85)
         if bm.failure.any() and not bm.failure.all():
             ax.contour(cx, cy, bm.failure, levels=[0.5], colors="red", linewidths=0.9)
-        ax.plot([], [], color="red", lw=0.9, label="radio failure (SINR < threshold)")
+        ax.plot([], [], color="red", lw=0.9, label=f"radio failure (P_out >= {p_th:g})")
         for x0, y0, x1, y1, _h in city.buildings:
             ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=0.25, ec="0.85"))
         sites = city.base_stations
@@ -559,8 +560,8 @@ def plot_radio_paths(city, panels: list[tuple], path: Path) -> Path:
         ax.set_ylabel("y [m]")
         ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
     fig.suptitle(
-        f"{city.cfg['name']}: radio maps and returned paths (failure: mean SINR below the "
-        "threshold)",
+        f"{city.cfg['name']}: radio maps and returned paths (failure cell: outage probability "
+        f"P_out >= {p_th:g})",
         fontsize=11,
     )
     return save_figure(fig, path)
