@@ -173,6 +173,52 @@ def test_ablation_table_compares_with_full_runs_of_the_same_seed(fixture):
     )
 
 
+def test_claims_follow_the_tables_they_cite(fixture):
+    work, _, _ = fixture
+    claims = rows_of(work, "claims")
+    final = {
+        (r["env"], r["algo"]): r
+        for r in rows_of(work, "final_success")
+        if r["kind"] == "teacher" and r["d_th"] == 10
+    }
+    metrics = {
+        (r["env"], r["teacher_algo"]): r
+        for r in rows_of(work, "transfer_metrics")
+        if r["ablation"] == "full"
+    }
+    envs = sorted({e for e, _ in final})
+    by = {(c["claim"], c["env"]): c for c in claims}
+    for env in envs:
+        rob, due = final[(env, "robust")], final[(env, "dueling")]
+        beats = rob["success_rate_mean"] > due["success_rate_mean"]
+        assert by[("robust_success", env)]["holds"] == ("yes" if beats else "no")
+        safer = rob["train_violation_mean"] < due["train_violation_mean"]
+        assert by[("robust_safety", env)]["holds"] == ("yes" if safer else "no")
+        assert f"{rob['success_rate_mean']:.3f}" in by[("robust_success", env)]["evidence"]
+        for teacher in ("robust", "dueling"):
+            m = metrics[(env, teacher)]
+            ratio, gain = m.get("time_to_threshold_ratio_mean"), m["asymptotic_gain_mean"]
+            fast = (
+                ratio is not None
+                and m["time_to_threshold_ratio_n"] == m["n_seeds"]
+                and ratio >= 5
+                and gain >= -0.02
+            )
+            row = by[("transfer_speed", f"{env} ({teacher} teacher)")]
+            assert row["holds"] == ("yes" if fast else "no")
+        better = (
+            metrics[(env, "robust")]["tl_final_success_mean"]
+            >= metrics[(env, "dueling")]["tl_final_success_mean"]
+        )
+        assert by[("robust_teacher", env)]["holds"] == ("yes" if better else "no")
+    # grouped by claim, in the order of CLAIMS, and shown in index.md
+    order = [c["claim"] for c in claims]
+    assert order == sorted(order, key=["robust_success", "robust_safety", "transfer_speed",
+                                       "transfer_safety", "robust_teacher"].index)  # fmt: skip
+    index = (work / "report" / "index.md").read_text()
+    assert "## The paper's claims here" in index and "| robust_success |" in index
+
+
 def test_failure_bars_average_finished_teachers_over_seeds(fixture):
     work, runs, _ = fixture
     infos, _, _ = collect_runs([work])
@@ -216,7 +262,8 @@ def test_subset_skips_what_it_cannot_show_and_cleans_stale_files(fixture, tmp_pa
     }
     assert "two or more values of d_th" in result["skipped"]["fig4_dth_effect"]
     assert "transfer" in result["skipped"]["fig5_transfer_success"]
-    assert set(result["tables"]) == {"final_success"}
+    assert set(result["tables"]) == {"final_success", "claims"}  # teachers: two claims each
+    assert {c["claim"] for c in rows_of_dir(out, "claims")} == {"robust_success", "robust_safety"}
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(
         f"{n}.png" for n in result["figures"]
     )
@@ -248,7 +295,7 @@ def test_cli_report_and_bad_input(fixture, tmp_path):
     shutil.copytree(work / "runs", copy / "runs")
     res = run_uavtl("report", str(copy), workdir=copy, timeout=120)
     assert res.returncode == 0, res.stderr
-    assert "wrote 5 figures and 4 tables" in res.stdout and "skipped fig6" in res.stdout
+    assert "wrote 5 figures and 5 tables" in res.stdout and "skipped fig6" in res.stdout
     for name in FIXTURE_FIGURES:
         assert_figure(copy / "report" / "figures" / f"{name}.png")
     assert (copy / "report" / "index.md").is_file()

@@ -71,7 +71,7 @@ def write_report(
                 lambda p: F.fig_radio_maps(runs, p, d_th_of, workdir, notes, progress),
             ),
         ]
-        task = progress.add_task("report", total=len(figure_steps) + 3)
+        task = progress.add_task("report", total=len(figure_steps) + 4)
         for name, draw in figure_steps:
             progress.update(task, description=f"report: {name}")
             path = fig_dir / f"{name}.png"
@@ -85,6 +85,7 @@ def write_report(
             ("final_success", lambda: _final_table(runs, tab_dir)),
             ("transfer", lambda: _transfer_tables(runs, tab_dir, notes)),
             ("ablations", lambda: _ablation_table(runs, tab_dir, notes)),
+            ("claims", lambda: _claims_table(runs, tab_dir, d_th_of)),
         ):
             progress.update(task, description=f"report: {name} table")
             for stem, written in build().items():
@@ -107,6 +108,20 @@ def _final_table(runs: list[RunInfo], tab_dir: Path) -> dict:
         rows, T.FINAL_COLUMNS, tab_dir, "final_success", "Final success (mean ± SD over seeds)"
     )
     return {"final_success": paths}
+
+
+def _claims_table(runs: list[RunInfo], tab_dir: Path, d_th_of) -> dict:
+    from uavtl_cli.report.claims import CLAIM_COLUMNS, claim_rows
+
+    try:
+        _, summary = T.transfer_rows(runs, [])  # its notes are the transfer table's
+    except Skip:
+        summary = []
+    rows = claim_rows(T.final_success_rows(runs), summary, d_th_of)
+    if not rows:
+        return {"claims": "no pair of robust and dueling teachers and no transfer run"}
+    caption = "The paper's claims: the evidence and whether each holds here"
+    return {"claims": T.write_table(rows, CLAIM_COLUMNS, tab_dir, "claims", caption)}
 
 
 def _transfer_tables(runs: list[RunInfo], tab_dir: Path, notes: list[str]) -> dict:
@@ -174,6 +189,13 @@ def index_markdown(result: dict, runs: list[RunInfo], d_th_of) -> str:
             lines.append(f"- tables/{name} ({files}): {what}.")
         else:
             lines.append(f"- {name}: skipped: {result['skipped'].get(name, 'not built')}.")
+    claims = result["tables"].get("claims")
+    if claims:
+        from uavtl_cli.report.claims import CLAIMS
+
+        lines += ["", "## The paper's claims here", ""]
+        lines += [f"- `{k}`: {v}." for k, v in CLAIMS.items()]
+        lines += ["", Path(claims[2]).read_text(encoding="utf-8").rstrip()]
     if result["notes"]:
         lines += ["", "## Notes", ""]
         lines += [f"- {n}" for n in result["notes"]]

@@ -38,6 +38,9 @@ TABLES = {
     "run) pair",
     "ablations": "transfer runs with weight transfer, advice or prefill switched off next to "
     "the full transfer run of the same env, teacher and seed (final evaluation)",
+    "claims": "the paper's claims (robust beats dueling; robust is safer in training; transfer "
+    "is faster and safer; the robust teacher transfers better), per city: the numbers that "
+    "decide each and whether it holds here (uavtl_cli/report/claims.py)",
 }
 
 TRANSFER_THRESHOLD = 0.9

@@ -1,0 +1,144 @@
+"""The paper's claims, checked against the report's own tables (one row per claim and city).
+
+Why: a reader of a reproduction wants to know, claim by claim, whether it holds here, with the
+numbers that decide it; computing that from the same rows as the other tables keeps the
+verdict and the evidence in step. The bars are the issues' (transfer: time-to-threshold ratio
+>= 5 and an asymptote within 0.02 of scratch); a verdict needs both sides measured.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from uavtl_cli.report.collect import FULL
+
+TIME_RATIO_BAR = 5.0  # issue 5: the transferred learner needs <= 1/5 of scratch's episodes
+ASYMPTOTE_SLACK = 0.02  # issue 5: final transferred success >= scratch final - 0.02
+
+CLAIMS = {
+    "robust_success": "robust DDQN beats Dueling DDQN in final success at sub6",
+    "robust_safety": "robust DDQN exceeds the failure budget in fewer training episodes",
+    "transfer_speed": "transfer reaches 0.9 x the scratch asymptote in <= 1/5 of the episodes "
+    "and ends within 0.02 of it",
+    "transfer_safety": "transfer exceeds the failure budget in fewer training episodes than "
+    "scratch",
+    "robust_teacher": "the robust teacher transfers at least as well as the dueling teacher "
+    "(final success, then area under the curve)",
+}
+
+CLAIM_COLUMNS = [
+    ("claim", "claim", "{}"),
+    ("env", "env", "{}"),
+    ("seeds", "seeds", "{}"),
+    ("evidence", "evidence", "{}"),
+    ("holds", "holds", "{}"),
+]
+
+
+def _pm(row: dict, key: str, fmt: str = "{:.3f}") -> str:
+    mean, sd, n = row.get(f"{key}_mean"), row.get(f"{key}_sd"), row.get(f"{key}_n", 0)
+    if mean is None:
+        return "-"
+    text = fmt.format(mean)
+    return text + (f" ± {fmt.format(sd)}" if sd is not None and n and n >= 2 else "")
+
+
+def _verdict(ok: bool | None) -> str:
+    return "n/a" if ok is None else ("yes" if ok else "no")
+
+
+def _less(a: float | None, b: float | None) -> bool | None:
+    return None if a is None or b is None else a < b
+
+
+def claim_rows(
+    final_rows: list[dict], transfer_summary: list[dict], d_th_of: Callable[[str], int]
+) -> list[dict]:
+    """One row per (claim, env) that the runs can speak to."""
+    rows: list[dict] = []
+
+    def add(claim: str, env: str, seeds: str, evidence: str, ok: bool | None) -> None:
+        rows.append(
+            {
+                "claim": claim,
+                "env": env,
+                "seeds": seeds,
+                "evidence": evidence,
+                "holds": _verdict(ok),
+                "statement": CLAIMS[claim],
+            }
+        )
+
+    teachers = {
+        (r["env"], r["algo"]): r
+        for r in final_rows
+        if r["band"] == "sub6" and r["kind"] == "teacher" and r["d_th"] == d_th_of(r["env"])
+    }
+    for env in sorted({e for e, _ in teachers}):
+        rob, due = teachers.get((env, "robust")), teachers.get((env, "dueling"))
+        if not (rob and due):
+            continue
+        seeds = f"{rob['n_seeds']} / {due['n_seeds']}"
+        add(
+            "robust_success",
+            env,
+            seeds,
+            f"success {_pm(rob, 'success_rate')} vs {_pm(due, 'success_rate')}",
+            _less(due.get("success_rate_mean"), rob.get("success_rate_mean")),
+        )
+        add(
+            "robust_safety",
+            env,
+            seeds,
+            f"over-budget share {_pm(rob, 'train_violation')} vs {_pm(due, 'train_violation')}",
+            _less(rob.get("train_violation_mean"), due.get("train_violation_mean")),
+        )
+
+    full = [
+        r for r in transfer_summary if r.get("ablation") == FULL and r["d_th"] == d_th_of(r["env"])
+    ]
+    for r in sorted(full, key=lambda r: (r["env"], str(r.get("teacher_algo")))):
+        env, teacher, n = r["env"], r.get("teacher_algo"), r.get("n_seeds")
+        ratio, gain = r.get("time_to_threshold_ratio_mean"), r.get("asymptotic_gain_mean")
+        reached = r.get("time_to_threshold_ratio_n", 0)
+        ok = None
+        if gain is not None:
+            ok = ratio is not None and reached == n and ratio >= TIME_RATIO_BAR
+            ok = ok and gain >= -ASYMPTOTE_SLACK
+        add(
+            "transfer_speed",
+            f"{env} ({teacher} teacher)",
+            str(n),
+            f"time ratio {_pm(r, 'time_to_threshold_ratio', '{:.2f}')}"
+            + (f" ({reached} of {n} seeds reached)" if reached != n else "")
+            + f", asymptotic gain {_pm(r, 'asymptotic_gain', '{:+.3f}')}",
+            ok,
+        )
+        add(
+            "transfer_safety",
+            f"{env} ({teacher} teacher)",
+            str(n),
+            f"over-budget share {_pm(r, 'tl_violation_share')} (TL) vs "
+            f"{_pm(r, 'scratch_violation_share')} (scratch)",
+            _less(r.get("tl_violation_share_mean"), r.get("scratch_violation_share_mean")),
+        )
+    by_teacher = {(r["env"], r.get("teacher_algo")): r for r in full}
+    for env in sorted({e for e, _ in by_teacher}):
+        rob, due = by_teacher.get((env, "robust")), by_teacher.get((env, "dueling"))
+        if not (rob and due):
+            continue
+        a, b = rob.get("tl_final_success_mean"), due.get("tl_final_success_mean")
+        ok = None if a is None or b is None else a >= b
+        add(
+            "robust_teacher",
+            env,
+            f"{rob.get('n_seeds')} / {due.get('n_seeds')}",
+            f"transferred success {_pm(rob, 'tl_final_success')} vs "
+            f"{_pm(due, 'tl_final_success')}, area {_pm(rob, 'tl_area')} vs {_pm(due, 'tl_area')}",
+            ok,
+        )
+    order = list(CLAIMS)
+    return sorted(rows, key=lambda r: order.index(r["claim"]))  # stable: cities stay sorted
+
+
+__all__ = ["CLAIMS", "CLAIM_COLUMNS", "claim_rows"]
