@@ -81,11 +81,15 @@ def write_report(
                 result["skipped"][name] = str(exc)
                 path.unlink(missing_ok=True)
             progress.advance(task)
+        try:
+            transfer: tuple | str = T.transfer_rows(runs, notes)  # (pairs, summary)
+        except Skip as exc:
+            transfer = str(exc)
         for name, build in (
             ("final_success", lambda: _final_table(runs, tab_dir)),
-            ("transfer", lambda: _transfer_tables(runs, tab_dir, notes)),
+            ("transfer", lambda: _transfer_tables(transfer, tab_dir)),
             ("ablations", lambda: _ablation_table(runs, tab_dir, notes)),
-            ("claims", lambda: _claims_table(runs, tab_dir, d_th_of)),
+            ("claims", lambda: _claims_table(runs, transfer, tab_dir, d_th_of)),
         ):
             progress.update(task, description=f"report: {name} table")
             for stem, written in build().items():
@@ -110,13 +114,10 @@ def _final_table(runs: list[RunInfo], tab_dir: Path) -> dict:
     return {"final_success": paths}
 
 
-def _claims_table(runs: list[RunInfo], tab_dir: Path, d_th_of) -> dict:
+def _claims_table(runs: list[RunInfo], transfer: tuple | str, tab_dir: Path, d_th_of) -> dict:
     from uavtl_cli.report.claims import CLAIM_COLUMNS, claim_rows
 
-    try:
-        _, summary = T.transfer_rows(runs, [])  # its notes are the transfer table's
-    except Skip:
-        summary = []
+    summary = [] if isinstance(transfer, str) else transfer[1]
     rows = claim_rows(T.final_success_rows(runs), summary, d_th_of)
     if not rows:
         return {"claims": "no pair of robust and dueling teachers and no transfer run"}
@@ -124,11 +125,10 @@ def _claims_table(runs: list[RunInfo], tab_dir: Path, d_th_of) -> dict:
     return {"claims": T.write_table(rows, CLAIM_COLUMNS, tab_dir, "claims", caption)}
 
 
-def _transfer_tables(runs: list[RunInfo], tab_dir: Path, notes: list[str]) -> dict:
-    try:
-        pairs, summary = T.transfer_rows(runs, notes)
-    except Skip as exc:
-        return {"transfer_metrics": str(exc), "transfer_pairs": str(exc)}
+def _transfer_tables(transfer: tuple | str, tab_dir: Path) -> dict:
+    if isinstance(transfer, str):  # why there is no transfer table
+        return {"transfer_metrics": transfer, "transfer_pairs": transfer}
+    pairs, summary = transfer
     return {
         "transfer_metrics": T.write_table(
             summary,
