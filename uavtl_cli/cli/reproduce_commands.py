@@ -31,7 +31,7 @@ def _envs(ctx, param, value: str | None) -> list[str] | None:
     type=click.Choice(["quick", "paper"]),
     default="quick",
     show_default=True,
-    help="quick: short runs, one seed (about 20 min on 2 cores); paper: 5000 episodes, 3 seeds.",
+    help="quick: 150-episode runs, one seed (about 15 min on 2 cores); paper: 5000, 3 seeds.",
 )
 @click.option(
     "--envs",
