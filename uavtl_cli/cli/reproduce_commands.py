@@ -8,6 +8,7 @@ import click
 
 from uavtl_cli.cli.common import console, workdir_option
 from uavtl_cli.errors import UavtlError
+from uavtl_cli.reproduce.profiles import PROFILES
 
 
 class ReproduceInterrupted(UavtlError):
@@ -28,7 +29,7 @@ def _envs(ctx, param, value: str | None) -> list[str] | None:
 @click.command("reproduce")
 @click.option(
     "--profile",
-    type=click.Choice(["quick", "paper"]),
+    type=click.Choice(list(PROFILES)),
     default="quick",
     show_default=True,
     help="quick: 150-episode runs, one seed (about 15 min on 2 cores); paper: 5000, 3 seeds.",
