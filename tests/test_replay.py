@@ -90,3 +90,19 @@ def test_state_round_trip():
         np.testing.assert_array_equal(getattr(rb, f), getattr(other, f))
     np.testing.assert_array_equal(rb.tree.tree, other.tree.tree)
     assert len(other.window) == 1 and other.pos == rb.pos
+
+
+def test_min_tree_matches_a_scan_after_updates_wraps_and_loading():
+    """The O(1) smallest priority (importance weights) equals a scan of the stored leaves."""
+    rng = np.random.default_rng(5)
+    rb = NStepPrioritizedReplay(37, 2, n_step=4, discount=0.99)  # not a power of two: wraps
+    for episode in range(30):
+        _episode(rb, int(rng.integers(1, 9)), terminated=bool(rng.random() < 0.5), episode=episode)
+        idx = rng.choice(rb.size, size=min(rb.size, 6), replace=False)
+        rb.update_td(idx, rng.exponential(1.0, idx.size))
+        stored = rb.tree.leaf(np.arange(rb.size))
+        assert rb.tree.min_positive == stored.min()
+    other = NStepPrioritizedReplay(37, 2, n_step=4, discount=0.99)
+    other.load_state_dict(rb.state_dict())
+    assert other.tree.min_positive == rb.tree.min_positive
+    np.testing.assert_array_equal(other.tree.mins, rb.tree.mins)

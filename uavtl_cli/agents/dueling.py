@@ -31,7 +31,7 @@ class DuelingDDQN(Agent):
             self.obs_dim, self.n_actions, dc["hidden"], cfg["position_octaves"]
         ).to(self.device)
         self.q_target = copy.deepcopy(self.q)
-        self.opt = torch.optim.Adam(self.q.parameters(), lr=dc["lr"], foreach=True)
+        self.opt = torch.optim.Adam(self.q.parameters(), lr=dc["lr"], fused=True)
         self.actor = self.q
 
     def epsilon(self) -> float:

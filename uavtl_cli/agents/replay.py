@@ -20,23 +20,43 @@ import numpy as np
 
 
 class SumTree:
-    """Binary tree of priorities: O(log n) update and proportional sampling."""
+    """Binary tree of priorities: O(log n) update and proportional sampling, and a parallel
+    min tree, so the smallest stored priority (for the importance weights) costs O(1) instead of
+    a scan of the whole buffer."""
 
     def __init__(self, capacity: int):
         self.capacity = capacity
         self.size_pow2 = 1 << max(0, (capacity - 1).bit_length())
         self.tree = np.zeros(2 * self.size_pow2)
+        self.mins = np.full(2 * self.size_pow2, np.inf)  # empty leaves are +inf
 
     def update(self, idx: np.ndarray, value: np.ndarray) -> None:
         node = np.asarray(idx, dtype=np.int64) + self.size_pow2
         self.tree[node] = value
+        self.mins[node] = np.where(np.asarray(value) > 0, value, np.inf)
         while node[0] > 1:  # all leaves share one depth, so each level is one vector step
             node = np.unique(node // 2)
             self.tree[node] = self.tree[2 * node] + self.tree[2 * node + 1]
+            self.mins[node] = np.minimum(self.mins[2 * node], self.mins[2 * node + 1])
+
+    def rebuild_mins(self) -> None:
+        """Recompute the min tree from the leaves (after loading the sum tree)."""
+        leaves = self.tree[self.size_pow2 :]
+        self.mins[self.size_pow2 :] = np.where(leaves > 0, leaves, np.inf)
+        level = self.size_pow2 // 2
+        while level >= 1:
+            nodes = np.arange(level, 2 * level)
+            self.mins[nodes] = np.minimum(self.mins[2 * nodes], self.mins[2 * nodes + 1])
+            level //= 2
 
     @property
     def total(self) -> float:
         return float(self.tree[1])
+
+    @property
+    def min_positive(self) -> float:
+        """The smallest positive leaf (inf when none)."""
+        return float(self.mins[1])
 
     def leaf(self, idx: np.ndarray) -> np.ndarray:
         return self.tree[np.asarray(idx) + self.size_pow2]
@@ -192,8 +212,7 @@ class NStepPrioritizedReplay:
         mass = rng.uniform(edges[:-1], edges[1:])  # stratified, as in Schaul et al.
         idx = np.minimum(self.tree.find(np.minimum(mass, total * (1 - 1e-12))), self.size - 1)
         p = self.tree.leaf(idx) / total
-        valid = self.tree.leaf(np.arange(self.size))
-        p_min = valid[valid > 0].min() / total
+        p_min = self.tree.min_positive / total
         weight = (p_min / np.maximum(p, 1e-300)) ** beta
         return Batch(
             idx,
@@ -257,4 +276,5 @@ class NStepPrioritizedReplay:
             getattr(self, f)[:size] = state[f] if f in state else state["discount"]
         self.pos, self.size, self.max_td = int(state["pos"]), size, float(state["max_td"])
         self.tree.tree[:] = state["tree"]
+        self.tree.rebuild_mins()
         self.window = [tuple(w) for w in state["window"]]
