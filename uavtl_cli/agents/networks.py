@@ -54,6 +54,10 @@ class QNetwork(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(self.encode(obs))
 
+    def head(self, features: torch.Tensor) -> torch.Tensor:
+        """The network on already encoded observations (an update encodes its batch once)."""
+        return self.net(features)
+
 
 class DuelingQNetwork(nn.Module):
     """Q = V + A - mean_a A, the mean taken per sample over actions (not over the batch)."""
@@ -81,6 +85,10 @@ class PolicyNetwork(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(self.encode(obs))
+
+    def head(self, features: torch.Tensor) -> torch.Tensor:
+        """Logits from already encoded observations (an update encodes its batch once)."""
+        return self.net(features)
 
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.forward(obs), dim=-1)

@@ -93,19 +93,35 @@ class RobustDDQN(Agent):
 
     def free_space_cost(self, pos_m: np.ndarray) -> np.ndarray:
         """Q_C prior: c(q'_a) + discounted cost of flying on to the goal in free space along a
-        shortest lattice path, the distance to the goal shrinking by one step per move."""
-        w, g = self.world, self.cfg["discount"]
+        shortest lattice path, the distance to the goal shrinking by one step per move:
+
+            c(q'_a) + sum_{t=1}^{K} g^t (mp + max(dist - step t, 0) / L),  K = min(k, N_max),
+
+        in closed form from the tables S0[j] = sum_{t<=j} g^t and S1[j] = sum_{t<=j} t g^t (the
+        max is positive for the first m = min(K, ceil(dist / step) - 1) terms), since it runs once
+        per update on every sample and action."""
+        w = self.world
         nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
         nxt = np.clip(nxt, 0.0, w.area_m - 1e-6)
         dx = np.maximum(np.abs(nxt[..., 0] - w.goal_m[0]) - w.goal_half_width_m, 0.0)
         dy = np.maximum(np.abs(nxt[..., 1] - w.goal_m[1]) - w.goal_half_width_m, 0.0)
         k = np.ceil(dx / w.step_m) + np.ceil(dy / w.step_m)  # moves still needed after a
         dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
-        out = w.move_penalty + dist / w.area_m
-        t = np.arange(1, w.max_steps + 1)
-        later = w.move_penalty + np.maximum(dist[..., None] - w.step_m * t, 0.0) / w.area_m
-        later = later * g**t * (t <= k[..., None])
-        return out + later.sum(-1)
+        s0, s1 = self._discount_tables()
+        big_k = np.minimum(k, w.max_steps).astype(np.int64)
+        m = np.clip(np.ceil(dist / w.step_m) - 1, 0, big_k).astype(np.int64)
+        later = w.move_penalty * s0[big_k] + (dist * s0[m] - w.step_m * s1[m]) / w.area_m
+        return w.move_penalty + dist / w.area_m + later
+
+    def _discount_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        if getattr(self, "_tables", None) is None:
+            t = np.arange(1, self.world.max_steps + 1)
+            g = self.cfg["discount"] ** t
+            self._tables = (
+                np.concatenate([[0.0], np.cumsum(g)]),
+                np.concatenate([[0.0], np.cumsum(t * g)]),
+            )
+        return self._tables
 
     def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
         """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""
@@ -114,11 +130,15 @@ class RobustDDQN(Agent):
         pos = obs.detach().cpu().numpy().astype(np.float64) * self.world.area_m
         return torch.as_tensor(self.free_space_cost(pos), dtype=obs.dtype, device=obs.device)
 
-    def cost_q(self, obs: torch.Tensor, target: bool = False, prior=None) -> torch.Tensor:
+    def cost_q(
+        self, obs: torch.Tensor, target: bool = False, prior=None, features=None
+    ) -> torch.Tensor:
         """Q_C(s, .): the network plus ``cost_prior`` (the network then learns only the
-        correction that the failure regions and detours cause). Pass ``prior`` to reuse it."""
+        correction that the failure regions and detours cause). Pass ``prior`` to reuse it and
+        ``features`` (the encoded ``obs``) to skip the encoding."""
         net = self.q_c_target if target else self.q_c
-        return net(obs) + (self.cost_prior(obs) if prior is None else prior)
+        q = net(obs) if features is None else net.head(features)
+        return q + (self.cost_prior(obs) if prior is None else prior)
 
     def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
         opt = torch.optim.Adam(self.q_c.parameters(), lr=1e-3)
@@ -164,12 +184,16 @@ class RobustDDQN(Agent):
         n = obs.shape[0]
         with torch.no_grad():
             both = torch.cat([obs, nxt])
-            pi_b = self.policy_target.probs(both).double()  # baseline pi_B at s and s'
+            # Every network shares the fixed position encoding: encode the batch once.
+            feat = self.q_c.encode(both)
+            f_obs, f_nxt = feat[:n], feat[n:]
+            pi_b = torch.softmax(self.policy_target.head(feat), dim=-1).double()  # pi_B at s, s'
             prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
             prior_obs, prior_next = (prior[:n], prior[n:]) if torch.is_tensor(prior) else (0, 0)
-            q_c_next = self.cost_q(nxt, prior=prior_next)
-            q_d_next = self.q_d(nxt)
-        q_c_all, q_d_all = self.cost_q(obs, prior=prior_obs), self.q_d(obs)
+            q_c_next = self.cost_q(nxt, prior=prior_next, features=f_nxt)
+            q_d_next = self.q_d.head(f_nxt)
+        q_c_all = self.cost_q(obs, prior=prior_obs, features=f_obs)
+        q_d_all = self.q_d.head(f_obs)
         with torch.no_grad():
             # One batched solve gives both safe policies (the solver works row by row): pi*(.|s)
             # from the pre-update Q values is the distillation target, pi*(.|s') the bootstrap
@@ -181,9 +205,11 @@ class RobustDDQN(Agent):
                 torch.cat([eps, eps]),
             )
             target_pi, pi_next = pi_star[:n], pi_star[n:].float()
-            q_c_next_target = self.cost_q(nxt, target=True, prior=prior_next)
+            q_c_next_target = self.cost_q(nxt, target=True, prior=prior_next, features=f_nxt)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
-            y_d = self.tensor(b.constraint) + keep_d * (pi_next * self.q_d_target(nxt)).sum(1)
+            y_d = self.tensor(b.constraint) + keep_d * (pi_next * self.q_d_target.head(f_nxt)).sum(
+                1
+            )
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
         q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()
@@ -194,7 +220,7 @@ class RobustDDQN(Agent):
 
         if self.episode < self.cfg["robust"]["policy_warmup_episodes"]:
             return {"q_loss": q_loss.item()}
-        logp = torch.log_softmax(self.policy(obs), dim=1)
+        logp = torch.log_softmax(self.policy.head(f_obs), dim=1)
         policy_loss = -(target_pi.float() * logp).sum(1).mean()
         self.policy_opt.zero_grad()
         policy_loss.backward()
