@@ -9,6 +9,9 @@ eps' stayed positive (the agent believed it had slack). This tells an estimation
 (the two Q_D columns disagree) from a constraint that bounds the wrong quantity (Q_D matches
 the discounted sum, but the undiscounted count is larger).
 
+It also dissects the greedy policy's timeouts: how many end in a two-cell oscillation, and in
+what share of their steps the safe-policy LP is infeasible (so the fallback argmin_a Q_D acts).
+
     python benchmarks/constraint_calibration.py --workdir WORKDIR --run RUN [--starts 400]
 """
 
@@ -20,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from uavtl_cli.agents.safe_policy import solve_safe_policy
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
@@ -50,6 +54,37 @@ def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) ->
         "counted": batch.failures.mean(),
         "violations": float((batch.failures > world.failure_budget).mean()),
         "success": float(batch.success.mean()),
+    }
+
+
+def dissect_timeouts(agent, world, starts, eps: np.ndarray) -> dict:
+    """Greedy rollouts: timeouts, two-cell oscillations among them, infeasible-LP step shares."""
+    batch = UAVBatch(world, len(starts))
+    obs = batch.reset(starts)
+    eps_t = torch.as_tensor(eps, dtype=torch.float64)
+    infeasible = np.zeros(len(starts))
+    recent = [batch.positions().copy()]
+    while not batch.done.all():
+        o = torch.as_tensor(obs, dtype=torch.float32)
+        with torch.no_grad():
+            pi_b = agent.policy_target.probs(o).double()
+            _, feasible = solve_safe_policy(
+                agent.cost_q(o).double(), agent.q_d(o).double(), pi_b, eps_t
+            )
+            action = agent.policy(o).argmax(1).numpy()
+        infeasible += ~batch.done * ~feasible.numpy()
+        obs = batch.step(action).observation
+        recent = [*recent[-39:], batch.positions().copy()]
+    timeout = ~batch.reached_goal
+    last = np.round(np.array(recent)[:, timeout] / world.step_m).astype(np.int64)
+    distinct = [len({tuple(c) for c in last[:, i]}) for i in range(last.shape[1])]
+    steps = batch.steps.astype(float)
+    return {
+        "timeouts": float(timeout.mean()),
+        "oscillating": float(np.mean(np.array(distinct) <= 2)) if distinct else 0.0,
+        "infeasible_timeout": infeasible[timeout].sum() / max(steps[timeout].sum(), 1.0),
+        "infeasible_reached": infeasible[~timeout].sum() / max(steps[~timeout].sum(), 1.0),
+        "negative_eps": float((eps < 0).mean()),
     }
 
 
@@ -84,6 +119,13 @@ def main() -> None:
             f"{'sampled' if sample else 'greedy':8s}  {r['discounted']:19.2f}  "
             f"{r['counted']:23.2f}  {r['violations']:10.3f}  {r['success']:7.3f}"
         )
+    t = dissect_timeouts(agent, world, starts, eps)
+    print(
+        f"greedy timeouts {t['timeouts']:.3f}, of which two-cell oscillations "
+        f"{t['oscillating']:.2f}; infeasible LP in {t['infeasible_timeout']:.2f} of the steps of "
+        f"timed-out episodes ({t['infeasible_reached']:.2f} of the others); starts with eps' < 0: "
+        f"{t['negative_eps']:.2f}"
+    )
 
 
 if __name__ == "__main__":
