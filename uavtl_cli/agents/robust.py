@@ -206,10 +206,9 @@ class RobustDDQN(Agent):
             )
             target_pi, pi_next = pi_star[:n], pi_star[n:].float()
             q_c_next_target = self.cost_q(nxt, target=True, prior=prior_next, features=f_nxt)
+            q_d_next_target = self.q_d_target.head(f_nxt)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
-            y_d = self.tensor(b.constraint) + keep_d * (pi_next * self.q_d_target.head(f_nxt)).sum(
-                1
-            )
+            y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
         q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()
