@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -190,3 +191,38 @@ def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
     assert len(res.stderr.strip().splitlines()) == 1
     res = uavtl(*base, workdir=tmp_path / "w")  # the next free name
     assert res.returncode == 0 and (tmp_path / "w" / "runs" / "run2").is_dir()
+
+
+
+_THREADS_SCRIPT = """
+import sys, torch
+from tests.worlds import make_world
+from uavtl_cli.config.training import resolve_training
+from uavtl_cli.training.loop import Trainer
+from uavtl_cli.training.runs import RunDir
+2.0 ** torch.arange(6.0)  # torch's OpenMP runtime starts first, as loading a teacher starts it
+cfg = resolve_training({"algo": "dueling", "dueling": {"hidden": [8, 8], "replay_size": 100}})
+Trainer(RunDir(__import__("pathlib").Path(sys.argv[1])), cfg, make_world(), {"episodes": 5, "seed": 1})
+print(torch.get_num_threads())
+"""
+
+
+def test_trainer_runs_torch_on_its_configured_threads(tmp_path):
+    """Numba's OpenMP layer shares the OpenMP runtime with torch: launched after torch's runtime
+    has started (numba.set_num_threads launches it), it resets torch's thread count to all
+    cores. A transfer (which builds the teacher's networks first) then ran torch on 2 threads,
+    240 ms per update. The trainer must set torch's threads after Numba's. A fresh process,
+    because the layer launches once per process."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one core: the thread counts cannot differ")
+    out = subprocess.run(
+        [sys.executable, "-c", _THREADS_SCRIPT, str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).resolve().parent.parent,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "1"

@@ -133,11 +133,16 @@ class Trainer:
     def __init__(self, run: RunDir, tcfg: dict, world: World, eval_cfg: dict, device: str = "cpu"):
         self.run, self.cfg, self.world, self.device = run, tcfg, world, device
         self.eval_cfg = eval_cfg  # the scenario's evaluation section: fixed-start seed
-        torch.set_num_threads(tcfg["torch_threads"])
         # One run is one process: Numba's parallel regions (the oracle) run on this thread, so no
         # idle worker pool spins against the other runs of a sweep (that made two concurrent
         # runs 20x slower: 145 ms instead of 7.5 ms per step, docs/performance.md).
         numba.set_num_threads(1)
+        # Torch's threads only after Numba's: Numba's OpenMP layer shares the OpenMP runtime
+        # with torch, and launching it (numba.set_num_threads does) after torch's runtime has
+        # started (any elementwise op; building a transfer's teacher does it) resets torch's
+        # count to all cores. Set the other way round, a transfer learner ran torch on 2
+        # threads, one of them starved by the other runs, and took 240 ms per update.
+        torch.set_num_threads(tcfg["torch_threads"])
         # Adam's second moments decay into denormal floats, which run ~10x slower on x86.
         torch.set_flush_denormal(True)
         self.agent = make_agent(tcfg, world, device)
