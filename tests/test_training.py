@@ -10,7 +10,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 import yaml
@@ -195,14 +194,14 @@ def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
 
 
 _THREADS_SCRIPT = """
-import sys, torch
+import pathlib, sys, torch
 from tests.worlds import make_world
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir
 2.0 ** torch.arange(6.0)  # torch's OpenMP runtime starts first, as loading a teacher starts it
 cfg = resolve_training({"algo": "dueling", "dueling": {"hidden": [8, 8], "replay_size": 100}})
-Trainer(RunDir(__import__("pathlib").Path(sys.argv[1])), cfg, make_world(), {"episodes": 5, "seed": 1})
+Trainer(RunDir(pathlib.Path(sys.argv[1])), cfg, make_world(), {"episodes": 5, "seed": 1})
 print(torch.get_num_threads())
 """
 
