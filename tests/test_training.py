@@ -192,7 +192,6 @@ def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
     assert res.returncode == 0 and (tmp_path / "w" / "runs" / "run2").is_dir()
 
 
-
 _THREADS_SCRIPT = """
 import pathlib, sys, torch
 from tests.worlds import make_world
