@@ -65,7 +65,8 @@ class RobustDDQN(Agent):
         self.policy_target = copy.deepcopy(self.policy)
 
     def constraint_discount(self) -> float:
-        # None (and configs made before the key existed): d shares the cost's discount.
+        # None (and configs made before the key existed, whose runs were trained that way): d
+        # shares the cost's discount alpha (spec 9). The default 1.0 is the paper's eq. 9.
         gamma_d = self.cfg["robust"].get("constraint_discount")
         return self.cfg["discount"] if gamma_d is None else gamma_d
 

@@ -82,9 +82,9 @@ TRAIN_SCHEMA: Schema = {
         ),
         "constraint_discount": Field(
             "float",
-            None,
-            "discount of the failures d in Q_D, its n-step sums and Q_T (null = alpha; 1.0 counts "
-            "failures as the per-episode budget does)",
+            1.0,
+            "discount of the failures d in Q_D, its n-step sums and Q_T: 1.0 counts failures "
+            "as the budget and the paper's constraint do (null = alpha, spec 9)",
             0.0,
             1.0,
             nullable=True,
