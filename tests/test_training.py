@@ -98,6 +98,50 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo):
             assert torch.equal(tensor, b["modules"][name][key]), (name, key)
     assert a["counters"] == b["counters"]
     assert {**full, "run": None} == {**resumed, "run": None}
+    assert _csv(tmp_path / "cut" / "metrics" / "select.csv") == _csv(
+        tmp_path / "full" / "metrics" / "select.csv"
+    )
+    best_a = load_checkpoint(tmp_path / "full" / "checkpoints" / "best.pt")
+    best_b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "best.pt")
+    assert best_a["episode"] == best_b["episode"] and best_a["score"] == best_b["score"]
+    for name, state in best_a["modules"].items():
+        for key, tensor in state.items():
+            assert torch.equal(tensor, best_b["modules"][name][key]), (name, key)
+
+
+def _csv(path: Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_best_checkpoint_keeps_the_best_scoring_weights(tmp_path, world):
+    """best.pt holds the weights of the first evaluation with the highest selection score, on
+    starts apart from the standard ones, and the final evaluation of those weights is in
+    final_eval_best.json."""
+    from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+    from uavtl_cli.training.load import load_trained
+
+    w, scenario = world
+    cfg = {**_cfg("dueling"), "select_starts": 12}
+    run = RunDir(tmp_path / "b")
+    write_run_files(run, {"scenario": scenario, "training": cfg, "band": "sub6", "env": "x"}, "x")
+    trainer = Trainer(run, cfg, w, scenario["evaluation"])
+    trainer.train()
+    rows = _csv(run.select_csv)
+    assert [int(r["episode"]) for r in rows] == [0, 5, 10, 14]
+    scores = [float(r["success_rate"]) for r in rows]
+    first_best = scores.index(max(scores))
+    assert [r["best"] for r in rows].count("1") >= 1 and rows[first_best]["best"] == "1"
+    best = load_checkpoint(run.best_checkpoint)
+    assert best["episode"] == int(rows[first_best]["episode"]) and best["score"] == max(scores)
+    # the kept weights score what was recorded, on the selection starts
+    agent, world_b, _ = load_trained(run, tmp_path, checkpoint="best")
+    again = rollout(agent, world_b, trainer.select_starts, scenario["evaluation"]["seed"])
+    assert float(again.success.mean()) == max(scores)
+    standard = evaluation_starts(w, 20, scenario["evaluation"]["seed"])
+    assert not (trainer.select_starts[:, None, :] == standard[None, :, :]).all(-1).any()
+    final_best = json.loads(run.final_eval_best.read_text())["rows"][0]
+    assert final_best["best_episode"] == best["episode"] and final_best["episodes"] == 20
 
 
 def test_run_folder_contents(tmp_path, world):
@@ -154,6 +198,14 @@ def test_sigkill_then_resume_matches(tmp_path):
     a = json.loads((work / "runs" / "full" / "final_eval.json").read_text())["rows"][0]
     b = json.loads((work / "runs" / "cut" / "final_eval.json").read_text())["rows"][0]
     assert {k: v for k, v in a.items() if k != "run"} == {k: v for k, v in b.items() if k != "run"}
+    # the kept best weights evaluate from the CLI; a run without them is a one-line error
+    res = uavtl("eval", "--run", "cut", "--checkpoint", "best", "--episodes", "10", workdir=work)
+    assert res.returncode == 0, res.stderr
+    assert "cut@best" in res.stdout
+    (work / "runs" / "full" / "checkpoints" / "best.pt").unlink()
+    res = uavtl("eval", "--run", "full", "--checkpoint", "best", workdir=work)
+    assert res.returncode != 0 and "has no best checkpoint" in res.stderr
+    assert "Traceback" not in res.stderr
 
 
 @pytest.mark.parametrize(

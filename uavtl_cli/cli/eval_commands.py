@@ -70,6 +70,14 @@ map_option = click.option(
     help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].",
 )
 @click.option(
+    "--checkpoint",
+    type=click.Choice(["latest", "best"]),
+    default="latest",
+    show_default=True,
+    help="With runs: the final weights, or those that scored best on the selection starts "
+    "(checkpoints/best.pt).",
+)
+@click.option(
     "--compare",
     nargs=2,
     metavar="TL_RUN SCRATCH_RUN",
@@ -99,6 +107,7 @@ def eval_command(
     d_th,
     eval_seed,
     out_dir,
+    checkpoint,
     compare,
     threshold,
 ):
@@ -129,7 +138,7 @@ def eval_command(
 
     names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
     if names:
-        rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed)
+        rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed, checkpoint)
         default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
     else:  # yardsticks: the named ones, or all three when there is nothing else to evaluate
         rows = _eval_yardsticks(
@@ -223,7 +232,9 @@ def _eval_yardsticks(
     )
 
 
-def _eval_runs(workdir: Path, names, episodes, d_th, eval_seed) -> list[dict]:
+def _eval_runs(
+    workdir: Path, names, episodes, d_th, eval_seed, checkpoint: str = "latest"
+) -> list[dict]:
     """Each run with the yardsticks of its (city, band), yardsticks once per group."""
     from dataclasses import replace
 
@@ -233,7 +244,7 @@ def _eval_runs(workdir: Path, names, episodes, d_th, eval_seed) -> list[dict]:
 
     groups: dict[tuple, dict] = {}
     for name in names:
-        agent, world, config = load_trained(find_run(workdir, name), workdir)
+        agent, world, config = load_trained(find_run(workdir, name), workdir, checkpoint=checkpoint)
         if d_th is not None:
             world = replace(world, failure_budget=d_th)
         key = (world.config_sha256, world.band, world.failure_budget)

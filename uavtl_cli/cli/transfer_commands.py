@@ -55,6 +55,13 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
     help="Only the learner's own decisions start replay transitions.",
 )
 @click.option(
+    "--teacher-checkpoint",
+    type=click.Choice(["latest", "best"]),
+    default="latest",
+    show_default=True,
+    help="The teacher's final weights, or those that scored best on its selection starts.",
+)
+@click.option(
     "--allow-city-mismatch", is_flag=True, help="Accept a teacher trained on another city."
 )
 @click.option("--env", default=None, metavar="NAME", help="Learner city [default: the teacher's].")
@@ -85,6 +92,7 @@ def transfer(
     no_advice,
     no_prefill,
     learner_only,
+    teacher_checkpoint,
     allow_city_mismatch,
     env,
     scenario_file,
@@ -147,6 +155,7 @@ def transfer(
             "prefill": not no_prefill,
             "prefill_episodes": prefill_episodes,
             "teacher_transitions": not learner_only,
+            "teacher_checkpoint": teacher_checkpoint,
             "allow_city_mismatch": allow_city_mismatch,
         }
         # Check the teacher before a run folder is created for it.

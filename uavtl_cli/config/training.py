@@ -42,6 +42,13 @@ TRAIN_SCHEMA: Schema = {
     "eval_every": Field("int", 100, "episodes between periodic greedy evaluations", 1),
     "eval_starts": Field("int", 100, "fixed evaluation starts used by the periodic evaluation", 1),
     "final_eval_episodes": Field("int", 500, "episodes of the final evaluation", 1),
+    "select_starts": Field(
+        "int",
+        100,
+        "starts (apart from the standard ones) on which every periodic evaluation also scores "
+        "the agent; the best-scoring weights are kept as checkpoints/best.pt (0 = off)",
+        0,
+    ),
     "robust": {
         "replay_size": Field("int", 200_000, "replay capacity", 1),
         "q_lr": Field(

@@ -19,23 +19,41 @@ def find_run(workdir: Path, name: str) -> RunDir:
     return run
 
 
-def load_trained(run: RunDir, workdir: Path, band: str | None = None, device: str = "cpu"):
-    """(agent, world, config) of a run from its latest checkpoint. ``band`` defaults to the
-    run's own band; the city map is built or reused from the stored scenario."""
+CHECKPOINTS = ("latest", "best")
+
+
+def load_trained(
+    run: RunDir,
+    workdir: Path,
+    band: str | None = None,
+    device: str = "cpu",
+    checkpoint: str = "latest",
+):
+    """(agent, world, config) of a run from its latest checkpoint, or with ``checkpoint="best"``
+    the weights that scored best on the selection starts. ``band`` defaults to the run's own
+    band; the city map is built or reused from the stored scenario."""
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
     from uavtl_cli.sim.world import world_from_city
-    from uavtl_cli.training.loop import load_checkpoint, make_agent
+    from uavtl_cli.training.loop import load_checkpoint, load_modules, make_agent
 
     config = run.read_config()
-    if not run.checkpoint.is_file():
-        raise BadInputError(f"run '{run.name}' has no checkpoint yet")
+    if checkpoint not in CHECKPOINTS:
+        raise BadInputError(f"unknown checkpoint '{checkpoint}' (choose from latest, best)")
+    path = run.checkpoint if checkpoint == "latest" else run.best_checkpoint
+    if not path.is_file():
+        what = "no checkpoint yet" if checkpoint == "latest" else "no best checkpoint"
+        raise BadInputError(f"run '{run.name}' has {what}")
     scenario = config["scenario"]
     city, _ = ensure_city_map(scenario, default_map_path(workdir, scenario), ["sub6", "mmwave"])
     world = world_from_city(city, band or config["band"])
     tcfg = {**config["training"], "robust": {**config["training"]["robust"], "init_steps": 0}}
     tcfg.setdefault("position_octaves", 0)  # runs made before the key existed used raw inputs
     agent = make_agent(tcfg, world, device)
-    agent.load_state_dict(load_checkpoint(run.checkpoint)["agent"])
-    agent.run = run.name
+    state = load_checkpoint(path)
+    if checkpoint == "latest":
+        agent.load_state_dict(state["agent"])
+    else:
+        load_modules(agent, state)
+    agent.run = run.name if checkpoint == "latest" else f"{run.name}@best"
     agent.name = config["training"]["algo"]
     return agent, world, config

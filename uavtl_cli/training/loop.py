@@ -54,6 +54,7 @@ EVAL_COLUMNS = [
     "timeout_rate",
     "wall_s",
 ]
+SELECT_COLUMNS = ["episode", "success_rate", "violation_rate", "timeout_rate", "best"]
 CHECKPOINT_FORMAT = 1
 
 
@@ -90,6 +91,13 @@ def load_checkpoint(path: Path) -> dict:
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise BadInputError(f"{path}: not a uavtl checkpoint (format {CHECKPOINT_FORMAT})")
     return state
+
+
+def load_modules(agent, state: dict) -> None:
+    """Networks (and targets) from a checkpoint: the full ``latest.pt`` or ``best.pt``."""
+    modules = state["modules"] if "modules" in state else state["agent"]["modules"]
+    for n, m in agent.modules().items():
+        m.load_state_dict(modules[n])
 
 
 def _truncate_csv(path: Path, columns: list[str], keep_through: int) -> None:
@@ -153,6 +161,18 @@ class Trainer:
             : tcfg["eval_starts"]
         ]
         self.eval_oracle = oracle_steps(world, self.eval_starts)
+        # Model selection (Stable-Baselines3's EvalCallback practice) on starts of their own
+        # stream, so the final evaluation of the kept weights on the standard starts is
+        # unbiased. Runs made before the key existed have none (their resume stays exact).
+        n_select = tcfg.get("select_starts", 0)
+        self.select_starts = (
+            sample_starts(
+                world, n_select, rng_for(ev["seed"], f"select.starts.{world.env}.{world.band}")
+            )
+            if n_select
+            else None
+        )
+        self.best = {"score": -1.0, "episode": -1}
 
     def eval_settings(self) -> dict:
         return self.eval_cfg
@@ -162,7 +182,12 @@ class Trainer:
         return {
             "format": CHECKPOINT_FORMAT,
             "agent": self.agent.state_dict(),
-            "loop": {"starts_rng": self.starts_rng.bit_generator.state, "wall_s": self.wall_s},
+            "loop": {
+                "starts_rng": self.starts_rng.bit_generator.state,
+                "wall_s": self.wall_s,
+                "best_score": self.best["score"],
+                "best_episode": self.best["episode"],
+            },
             "extra": self.extra_state(),
         }
 
@@ -180,10 +205,17 @@ class Trainer:
             self.agent.load_state_dict(state["agent"])
             self.starts_rng.bit_generator.state = state["loop"]["starts_rng"]
             self.wall_s = float(state["loop"]["wall_s"])
+            self.best = {
+                "score": float(state["loop"].get("best_score", -1.0)),
+                "episode": int(state["loop"].get("best_episode", -1)),
+            }
             self.load_extra_state(state.get("extra", {}))
             done = self.agent.episode
         _truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
         _truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
+        _truncate_csv(self.run.select_csv, SELECT_COLUMNS, done if done else -1)
+        if done == 0:
+            self.run.best_checkpoint.unlink(missing_ok=True)
         return done
 
     # -- evaluation ------------------------------------------------------------------------
@@ -203,11 +235,54 @@ class Trainer:
             "wall_s": self.wall_s,
         }
 
+    def select(self, episode: int) -> dict | None:
+        """Score the agent on the selection starts; keep its networks in best.pt when it beats
+        every earlier score (success within the budget; ties keep the earlier weights)."""
+        if self.select_starts is None:
+            return None
+        eps = rollout(self.agent, self.world, self.select_starts, self.eval_settings()["seed"])
+        score = float(eps.success.mean())
+        best = score > self.best["score"]
+        if best:
+            self.best = {"score": score, "episode": episode}
+            save_checkpoint(self.run.best_checkpoint, self.best_state())
+        return {
+            "episode": episode,
+            "success_rate": score,
+            "violation_rate": float(eps.violation.mean()),
+            "timeout_rate": float(eps.timeout.mean()),
+            "best": best,
+        }
+
+    def best_state(self) -> dict:
+        """The networks only (what evaluation and transfer need), with their episode."""
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "episode": self.best["episode"],
+            "score": self.best["score"],
+            "modules": {n: m.state_dict() for n, m in self.agent.modules().items()},
+        }
+
     def final_eval(self) -> dict:
         ev = self.eval_settings()
         starts = evaluation_starts(self.world, self.cfg["final_eval_episodes"], ev["seed"])
-        row = self.evaluate(starts, oracle_steps(self.world, starts))
+        oracle = oracle_steps(self.world, starts)
+        row = self.evaluate(starts, oracle)
         atomic_write_text(self.run.final_eval, json.dumps({"rows": [row]}, indent=2) + "\n")
+        if self.run.best_checkpoint.is_file():
+            final_state = {n: m.state_dict() for n, m in self.agent.modules().items()}
+            load_modules(self.agent, load_checkpoint(self.run.best_checkpoint))
+            best = {
+                **self.evaluate(starts, oracle),
+                "checkpoint": "best",
+                "best_episode": self.best["episode"],
+                "select_success": self.best["score"],
+            }
+            atomic_write_text(
+                self.run.final_eval_best, json.dumps({"rows": [best]}, indent=2) + "\n"
+            )
+            for n, m in self.agent.modules().items():
+                m.load_state_dict(final_state[n])
         return row
 
     # -- one episode -----------------------------------------------------------------------
@@ -272,11 +347,16 @@ class Trainer:
         total = self.cfg["episodes"]
         episodes = CsvLog(self.run.episodes_csv, EPISODE_COLUMNS)
         evals = CsvLog(self.run.evals_csv, EVAL_COLUMNS)
+        selects = (
+            CsvLog(self.run.select_csv, SELECT_COLUMNS) if self.select_starts is not None else None
+        )
         batch = UAVBatch(self.world, 1)
         recent = deque(maxlen=100)
         try:
             if done == 0:
                 evals.write(self.periodic_eval(0))
+                if selects is not None:
+                    selects.write(self.select(0))
             t_last = time.perf_counter()
             for ep in range(done, total):
                 if stop_after is not None and ep - done >= stop_after:
@@ -292,6 +372,8 @@ class Trainer:
                 finished = ep + 1
                 if finished % self.cfg["eval_every"] == 0 or finished == total:
                     evals.write(self.periodic_eval(finished))
+                    if selects is not None:
+                        selects.write(self.select(finished))
                 if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
                     save_checkpoint(self.run.checkpoint, self.state())
                 if on_episode is not None:
@@ -308,4 +390,6 @@ class Trainer:
         finally:
             episodes.close()
             evals.close()
+            if selects is not None:
+                selects.close()
         return self.final_eval()

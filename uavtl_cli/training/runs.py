@@ -86,6 +86,18 @@ class RunDir:
     def final_eval(self) -> Path:
         return self.root / "final_eval.json"
 
+    @property
+    def select_csv(self) -> Path:
+        return self.root / "metrics" / "select.csv"
+
+    @property
+    def best_checkpoint(self) -> Path:
+        return self.root / "checkpoints" / "best.pt"
+
+    @property
+    def final_eval_best(self) -> Path:
+        return self.root / "final_eval_best.json"
+
     def read_config(self) -> dict:
         try:
             return yaml.safe_load(self.config.read_text(encoding="utf-8"))

@@ -94,7 +94,9 @@ def run_transfer(
             f"the learner must use the teacher's algorithm ({teacher_cfg['training']['algo']})"
         )
     workdir = Path(run.root).parent.parent
-    teacher_agent, teacher_world, _ = load_trained(teacher, workdir, TEACHER_BAND, device)
+    teacher_agent, teacher_world, _ = load_trained(
+        teacher, workdir, TEACHER_BAND, device, checkpoint=opts["teacher_checkpoint"]
+    )
     extra = {
         "transfer": {
             "teacher": teacher.name,

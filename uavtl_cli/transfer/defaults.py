@@ -12,4 +12,5 @@ DEFAULT_TRANSFER = {
     "prefill_episodes": 250,
     "memory_capacity": 200_000,
     "teacher_transitions": True,
+    "teacher_checkpoint": "latest",
 }
