@@ -127,6 +127,11 @@ def test_best_checkpoint_keeps_the_best_scoring_weights(tmp_path, world):
     write_run_files(run, {"scenario": scenario, "training": cfg, "band": "sub6", "env": "x"}, "x")
     trainer = Trainer(run, cfg, w, scenario["evaluation"])
     trainer.train()
+    # after the final evaluations the trainer still holds the final weights (those of latest.pt)
+    latest = load_checkpoint(run.checkpoint)["agent"]["modules"]
+    for name, module in trainer.agent.modules().items():
+        for key, tensor in module.state_dict().items():
+            assert torch.equal(tensor, latest[name][key]), (name, key)
     rows = _csv(run.select_csv)
     assert [int(r["episode"]) for r in rows] == [0, 5, 10, 14]
     scores = [float(r["success_rate"]) for r in rows]

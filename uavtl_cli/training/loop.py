@@ -270,7 +270,11 @@ class Trainer:
         row = self.evaluate(starts, oracle)
         atomic_write_text(self.run.final_eval, json.dumps({"rows": [row]}, indent=2) + "\n")
         if self.run.best_checkpoint.is_file():
-            final_state = {n: m.state_dict() for n, m in self.agent.modules().items()}
+            # copies: state_dict() shares the parameters that load_modules overwrites
+            final_state = {
+                n: {k: v.clone() for k, v in m.state_dict().items()}
+                for n, m in self.agent.modules().items()
+            }
             load_modules(self.agent, load_checkpoint(self.run.best_checkpoint))
             best = {
                 **self.evaluate(starts, oracle),
