@@ -54,6 +54,7 @@ class RobustDDQN(Agent):
         # fused: one compiled Adam kernel per step, about 3x faster than foreach on CPU
         self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], fused=True)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], fused=True)
+        self.discount_tables = self._discount_tables()  # for the free-space prior
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
         if rc["init_steps"] > 0:
@@ -108,21 +109,17 @@ class RobustDDQN(Agent):
         dy = np.maximum(np.abs(nxt[..., 1] - w.goal_m[1]) - w.goal_half_width_m, 0.0)
         k = np.ceil(dx / w.step_m) + np.ceil(dy / w.step_m)  # moves still needed after a
         dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
-        s0, s1 = self._discount_tables()
+        s0, s1 = self.discount_tables
         big_k = np.minimum(k, w.max_steps).astype(np.int64)
         m = np.clip(np.ceil(dist / w.step_m) - 1, 0, big_k).astype(np.int64)
         later = w.move_penalty * s0[big_k] + (dist * s0[m] - w.step_m * s1[m]) / w.area_m
         return w.move_penalty + dist / w.area_m + later
 
     def _discount_tables(self) -> tuple[np.ndarray, np.ndarray]:
-        if getattr(self, "_tables", None) is None:
-            t = np.arange(1, self.world.max_steps + 1)
-            g = self.cfg["discount"] ** t
-            self._tables = (
-                np.concatenate([[0.0], np.cumsum(g)]),
-                np.concatenate([[0.0], np.cumsum(t * g)]),
-            )
-        return self._tables
+        """S0[j] = sum_{t=1}^{j} g^t and S1[j] = sum_{t=1}^{j} t g^t for j = 0 .. N_max."""
+        t = np.arange(1, self.world.max_steps + 1)
+        g = self.cfg["discount"] ** t
+        return np.concatenate([[0.0], np.cumsum(g)]), np.concatenate([[0.0], np.cumsum(t * g)])
 
     def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
         """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""

@@ -8,6 +8,7 @@ import click
 
 from uavtl_cli.cli.city_commands import city_options, load_city
 from uavtl_cli.cli.common import console
+from uavtl_cli.training.load import CHECKPOINTS
 
 band_option = click.option(
     "--band",
@@ -71,7 +72,7 @@ map_option = click.option(
 )
 @click.option(
     "--checkpoint",
-    type=click.Choice(["latest", "best"]),
+    type=click.Choice(CHECKPOINTS),
     default="latest",
     show_default=True,
     help="With runs: the final weights, or those that scored best on the selection starts "

@@ -9,6 +9,7 @@ import click
 from uavtl_cli.cli.common import console, workdir_option
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, resolve_device
+from uavtl_cli.training.load import CHECKPOINTS
 from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 
 
@@ -56,7 +57,7 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 )
 @click.option(
     "--teacher-checkpoint",
-    type=click.Choice(["latest", "best"]),
+    type=click.Choice(CHECKPOINTS),
     default="latest",
     show_default=True,
     help="The teacher's final weights, or those that scored best on its selection starts.",

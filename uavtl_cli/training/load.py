@@ -19,7 +19,7 @@ def find_run(workdir: Path, name: str) -> RunDir:
     return run
 
 
-CHECKPOINTS = ("latest", "best")
+CHECKPOINTS = ("latest", "best")  # checkpoints/latest.pt, checkpoints/best.pt
 
 
 def load_trained(
@@ -38,7 +38,9 @@ def load_trained(
 
     config = run.read_config()
     if checkpoint not in CHECKPOINTS:
-        raise BadInputError(f"unknown checkpoint '{checkpoint}' (choose from latest, best)")
+        raise BadInputError(
+            f"unknown checkpoint '{checkpoint}' (choose from {', '.join(CHECKPOINTS)})"
+        )
     path = run.checkpoint if checkpoint == "latest" else run.best_checkpoint
     if not path.is_file():
         what = "no checkpoint yet" if checkpoint == "latest" else "no best checkpoint"
