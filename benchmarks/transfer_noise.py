@@ -6,6 +6,7 @@ Why: spec 10 fixes sigma = 0.1 per parameter, while the networks' weights are of
 the teacher's policy. Also prints each network's weight scale.
 
     python benchmarks/transfer_noise.py --workdir WORKDIR --teacher RUN [--sigmas 0,0.01,0.1]
+        [--checkpoint latest|best]
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 import torch
 
 from uavtl_cli.evaluation.evaluate import evaluate
-from uavtl_cli.training.load import find_run, load_trained
+from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
 from uavtl_cli.transfer.weights import transfer_weights
 
 
@@ -27,21 +28,26 @@ def main() -> None:
     ap.add_argument("--sigmas", default="0,0.003,0.01,0.03,0.1")
     ap.add_argument("--episodes", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=3, help="noise draws per sigma")
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     args = ap.parse_args()
     torch.set_num_threads(1)
     run = find_run(args.workdir, args.teacher)
-    teacher, world, config = load_trained(run, args.workdir, band="mmwave")
+    teacher, world, config = load_trained(
+        run, args.workdir, band="mmwave", checkpoint=args.checkpoint
+    )
     seed = config["scenario"]["evaluation"]["seed"]
     for name in teacher.network_names:
         weights = [p for n, p in getattr(teacher, name).named_parameters() if n.endswith("weight")]
-        stds = ", ".join(f"{float(w.std()):.3f}" for w in weights)
+        stds = ", ".join(f"{float(w.detach().std()):.3f}" for w in weights)
         print(f"{name}: weight std per layer {stds}")
     print(f"teacher {args.teacher} at mmwave, {args.episodes} standard starts")
     print("sigma  success  normalised  violations  (mean over draws)")
     for sigma in (float(s) for s in args.sigmas.split(",")):
         rows = []
         for draw in range(args.repeats if sigma > 0 else 1):
-            learner, _, _ = load_trained(run, args.workdir, band="mmwave")
+            learner, _, _ = load_trained(
+                run, args.workdir, band="mmwave", checkpoint=args.checkpoint
+            )
             transfer_weights(teacher, learner, sigma, torch.Generator().manual_seed(draw))
             learner.name = f"sigma={sigma}"
             rows += evaluate(world, [learner], args.episodes, seed)

@@ -1,10 +1,12 @@
 """Default transfer options (spec 10), in a module light enough for the CLI to import."""
 
-# noise_std: spec 10 says 0.1 per parameter, which erases a trained teacher's policy (its weights
-# have standard deviations of 0.04-0.16; benchmarks/transfer_noise.py: highrise success at mmWave
-# 0.52 with the bare teacher, 0.50 with sigma 0.03, 0.08 with 0.1). 0.01 keeps the jumpstart.
+# noise_std: spec 10 says 0.1 per parameter, which erases a trained teacher's policy. The dueling
+# Q network's action gaps are small, so even 0.01 halves its jumpstart
+# (benchmarks/transfer_noise.py, 5000-episode highrise teachers at mmWave, normalised: dueling
+# 0.626 bare, 0.631 with 0.001, 0.384 with 0.01; robust 0.501 for any sigma <= 0.01).
+# 0.001 keeps both teachers' policies.
 DEFAULT_TRANSFER = {
-    "noise_std": 0.01,
+    "noise_std": 0.001,
     "theta_m": 20.0,
     "weights": True,
     "advice": True,
