@@ -7,7 +7,11 @@ import pytest
 import torch
 from scipy.optimize import linprog
 
-from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+from uavtl_cli.agents.safe_policy import (
+    solve_safe_policy,
+    solve_safe_policy_torch,
+    stopping_time_value,
+)
 
 
 def _linprog(q_c, q_l, pi_b, eps):
@@ -45,12 +49,21 @@ def _instances(rng, n, kind):
     return q_c, q_l, pi_b, eps
 
 
-@pytest.mark.parametrize("kind", ["feasible", "tight", "infeasible", "ties", "mixed"])
-def test_against_linprog(kind):
+KINDS = ["feasible", "tight", "infeasible", "ties", "mixed"]
+# float64 on the CPU takes the compiled row loop; the tensor form serves other devices.
+SOLVERS = {"compiled": solve_safe_policy, "tensor": solve_safe_policy_torch}
+
+
+def _t(x):
+    return torch.tensor(x, dtype=torch.float64)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("kind", KINDS)
+def test_against_linprog(kind, solver):
     rng = np.random.default_rng(hash(kind) % 2**32)
     q_c, q_l, pi_b, eps = _instances(rng, 800, kind)
-    t = lambda x: torch.tensor(x, dtype=torch.float64)  # noqa: E731
-    pi, feasible = solve_safe_policy(t(q_c), t(q_l), t(pi_b), t(eps))
+    pi, feasible = SOLVERS[solver](_t(q_c), _t(q_l), _t(pi_b), _t(eps))
     pi, feasible = pi.numpy(), feasible.numpy()
     assert np.allclose(pi.sum(1), 1.0) and (pi >= -1e-12).all()
     n_feasible = 0
@@ -69,6 +82,18 @@ def test_against_linprog(kind):
         assert n_feasible == 0
     elif kind in ("feasible", "tight"):
         assert n_feasible == len(q_c)  # pi_B itself is feasible when eps >= 0
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_compiled_and_tensor_forms_agree_exactly(kind):
+    """Training's numbers must not depend on the device's solver: the same policy bit for bit,
+    ties included (the same enumeration order)."""
+    rng = np.random.default_rng(1 + hash(kind) % 2**31)
+    q_c, q_l, pi_b, eps = (_t(x) for x in _instances(rng, 2000, kind))
+    pi_a, ok_a = solve_safe_policy(q_c, q_l, pi_b, eps)
+    pi_b_, ok_b = solve_safe_policy_torch(q_c, q_l, pi_b, eps)
+    assert torch.equal(ok_a, ok_b)
+    assert torch.equal(pi_a, pi_b_)
 
 
 def test_single_instance_and_scalar_eps():

@@ -5,10 +5,24 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
-def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
+class MLP(nn.Sequential):
+    """Linear-ReLU-...-Linear with the layout (and state_dict keys) of ``nn.Sequential``, whose
+    forward calls the functional ops directly: the networks are small, so the per-module call
+    overhead of ``Sequential`` was a visible share of an update (same numbers)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        linears = [m for m in self._modules.values() if isinstance(m, nn.Linear)]
+        for layer in linears[:-1]:
+            x = torch.relu(F.linear(x, layer.weight, layer.bias))
+        last = linears[-1]
+        return F.linear(x, last.weight, last.bias)
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> MLP:
     """Fully connected ReLU layers ending in a linear layer."""
     layers: list[nn.Module] = []
     last = in_dim
@@ -16,7 +30,7 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int) -> nn.Sequential:
         layers += [nn.Linear(last, width), nn.ReLU()]
         last = width
     layers.append(nn.Linear(last, out_dim))
-    return nn.Sequential(*layers)
+    return MLP(*layers)
 
 
 class PositionEncoding(nn.Module):

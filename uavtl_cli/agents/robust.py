@@ -187,18 +187,18 @@ class RobustDDQN(Agent):
             f_obs, f_nxt = feat[:n], feat[n:]
             pi_b = torch.softmax(self.policy_target.head(feat), dim=-1).double()  # pi_B at s, s'
             prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
-            prior_obs, prior_next = (prior[:n], prior[n:]) if torch.is_tensor(prior) else (0, 0)
-            q_c_next = self.cost_q(nxt, prior=prior_next, features=f_nxt)
-            q_d_next = self.q_d.head(f_nxt)
-        q_c_all = self.cost_q(obs, prior=prior_obs, features=f_obs)
-        q_d_all = self.q_d.head(f_obs)
+            prior_next = prior[n:] if torch.is_tensor(prior) else 0
+        # The online networks at s (trained) and s' (choosing pi*(.|s')) in one forward pass.
+        q_c_both = self.cost_q(both, prior=prior, features=feat)
+        q_d_both = self.q_d.head(feat)
+        q_c_all, q_d_all = q_c_both[:n], q_d_both[:n]
         with torch.no_grad():
             # One batched solve gives both safe policies (the solver works row by row): pi*(.|s)
             # from the pre-update Q values is the distillation target, pi*(.|s') the bootstrap
             # policy (the online networks choose, the targets evaluate, as in double Q-learning).
             pi_star, _ = solve_safe_policy(
-                torch.cat([q_c_all, q_c_next]).double(),
-                torch.cat([q_d_all, q_d_next]).double(),
+                q_c_both.detach().double(),
+                q_d_both.detach().double(),
                 pi_b,
                 torch.cat([eps, eps]),
             )
