@@ -27,7 +27,7 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
-from uavtl_cli.training.load import find_run, load_trained
+from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
 
 
 def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) -> dict:
@@ -94,9 +94,12 @@ def main() -> None:
     ap.add_argument("--run", required=True)
     ap.add_argument("--starts", type=int, default=400)
     ap.add_argument("--seed", type=int, default=123)
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    agent, world, config = load_trained(find_run(args.workdir, args.run), args.workdir)
+    agent, world, config = load_trained(
+        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
+    )
     if agent.algo != "robust":
         raise SystemExit("error: the run is not a robust DDQN")
     rng = rng_for(args.seed, "calibration")
