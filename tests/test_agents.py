@@ -67,3 +67,27 @@ def test_eps_prime_is_the_budget_slack_over_q_t(gamma_d, scale):
         d0 = float((agent.policy_target.probs(s0) * agent.q_d(s0)).sum())
     q_t0 = float(stopping_time_value(0, 30, agent.cfg["discount"] if gamma_d is None else gamma_d))
     assert agent.episode_eps() == pytest.approx((scale * 4 - d0) / q_t0, rel=1e-6)
+
+
+@pytest.mark.parametrize("end", [1.0, 0.4])
+def test_importance_weight_exponent_anneals_from_start_to_end(end):
+    """beta runs linearly from priority_beta_start at episode 0 to priority_beta_end at the last
+    episode; configs without the key (older runs) anneal to 1."""
+    world = make_world()
+    cfg = resolve_training(
+        {
+            **SMALL,
+            "algo": "robust",
+            "episodes": 10,
+            "priority_beta_start": 0.4,
+            "priority_beta_end": end,
+        }
+    )
+    agent = make_agent(cfg, world, "cpu")
+    seen = []
+    for episode in (0, 5, 10):
+        agent.episode = episode
+        seen.append(agent.beta())
+    assert seen == pytest.approx([0.4, 0.4 + 0.5 * (end - 0.4), end])
+    del agent.cfg["priority_beta_end"]
+    assert agent.beta() == pytest.approx(1.0)

@@ -58,7 +58,9 @@ class Agent(Policy):
         return self.episode / max(1, self.cfg["episodes"])
 
     def beta(self) -> float:
-        return linear_schedule(self.cfg["priority_beta_start"], 1.0, 1.0, self.progress())
+        # runs made before the key existed annealed to 1
+        end = self.cfg.get("priority_beta_end", 1.0)
+        return linear_schedule(self.cfg["priority_beta_start"], end, 1.0, self.progress())
 
     def begin_episode(self, obs: np.ndarray) -> None:  # noqa: B027
         """Called after reset with the start observation."""

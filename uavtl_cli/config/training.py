@@ -38,6 +38,9 @@ TRAIN_SCHEMA: Schema = {
     "priority_eta": Field("float", 0.9, "eta: weight of the max in window priorities", 0.0, 1.0),
     "priority_alpha": Field("float", 0.6, "priority exponent", 0.0, 1.0),
     "priority_beta_start": Field("float", 0.4, "importance-weight exponent at the start", 0.0, 1.0),
+    "priority_beta_end": Field(
+        "float", 1.0, "importance-weight exponent at the end (annealed linearly)", 0.0, 1.0
+    ),
     "checkpoint_every": Field("int", 50, "episodes between checkpoints", 1),
     "eval_every": Field("int", 100, "episodes between periodic greedy evaluations", 1),
     "eval_starts": Field("int", 100, "fixed evaluation starts used by the periodic evaluation", 1),
