@@ -9,10 +9,13 @@ eps' stayed positive (the agent believed it had slack). This tells an estimation
 (the two Q_D columns disagree) from a constraint that bounds the wrong quantity (Q_D matches
 the discounted sum, but the undiscounted count is larger).
 
-It also dissects the greedy policy's timeouts: how many end in a two-cell oscillation, and in
-what share of their steps the safe-policy LP is infeasible (so the fallback argmin_a Q_D acts).
+It groups the starts by the agent's own Q_D(s0) (which starts break the budget: those near
+it, or those Q_D underrates), and dissects the greedy policy's timeouts: how many end in a
+two-cell oscillation, and in what share of their steps the safe-policy LP is infeasible (so
+the fallback argmin_a Q_D acts).
 
     python benchmarks/constraint_calibration.py --workdir WORKDIR --run RUN [--starts 400]
+        [--checkpoint latest|best]
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) ->
         obs = out.observation
         t += 1
     return {
+        "per_start": batch.failures.astype(float),
+        "per_start_violation": batch.failures > world.failure_budget,
         "discounted": discounted.mean(),
         "counted": batch.failures.mean(),
         "violations": float((batch.failures > world.failure_budget).mean()),
@@ -122,6 +127,16 @@ def main() -> None:
             f"{'sampled' if sample else 'greedy':8s}  {r['discounted']:19.2f}  "
             f"{r['counted']:23.2f}  {r['violations']:10.3f}  {r['success']:7.3f}"
         )
+        if not sample:
+            greedy = r
+    print("greedy rollouts by the agent's own Q_D(s0): share of starts, failures, violations")
+    for lo, hi in ((0, 2), (2, 5), (5, 8), (8, np.inf)):
+        m = (d0 >= lo) & (d0 < hi)
+        if m.any():
+            print(
+                f"  Q_D(s0) in [{lo}, {hi}): {m.mean():.2f}  {greedy['per_start'][m].mean():6.2f}  "
+                f"{greedy['per_start_violation'][m].mean():.3f}"
+            )
     t = dissect_timeouts(agent, world, starts, eps)
     print(
         f"greedy timeouts {t['timeouts']:.3f}, of which two-cell oscillations "
