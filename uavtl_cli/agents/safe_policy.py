@@ -29,9 +29,7 @@ def solve_safe_policy(
     if eps.dim() == 0:
         eps = eps.expand(q_c.shape[0])
     if q_c.device.type == "cpu" and q_c.dtype == torch.float64:
-        pi, feasible = _solve_rows(
-            _as_f64(q_c), _as_f64(q_l), _as_f64(pi_b), _as_f64(eps.expand(q_c.shape[0]))
-        )
+        pi, feasible = _solve_rows(_as_f64(q_c), _as_f64(q_l), _as_f64(pi_b), _as_f64(eps))
         return torch.from_numpy(pi), torch.from_numpy(feasible)
     return solve_safe_policy_torch(q_c, q_l, pi_b, eps)
 
