@@ -1,0 +1,63 @@
+"""How a trained policy times out: the share of greedy timeouts that end in a loop over one or
+two cells (a greedy Q policy whose argmax points back and forth) against wandering.
+
+Why: the transferred dueling learners end with more timeouts than the scratch ones; this tells
+a policy stuck between two cells from one that wanders.
+
+    python benchmarks/timeout_loops.py --workdir WORKDIR RUN [RUN ...] [--starts 300]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from uavtl_cli.seeding import rng_for
+from uavtl_cli.sim.core import UAVBatch
+from uavtl_cli.sim.world import sample_starts
+from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+
+def timeout_loops(agent, world, starts: np.ndarray, last: int = 20) -> dict:
+    """Greedy rollouts from ``starts``; a timeout 'loops' if its last ``last`` positions cover at
+    most two lattice cells."""
+    batch = UAVBatch(world, len(starts))
+    obs = batch.reset(starts)
+    agent.reset(world, starts, rng_for(0, "timeout_loops"))
+    trail = [batch.positions().copy()]
+    while not batch.done.all():
+        obs = batch.step(agent.act(obs, batch)).observation
+        trail.append(batch.positions().copy())
+    timeout = ~batch.reached_goal
+    cells = np.round(np.array(trail)[-last:, timeout] / world.step_m).astype(int)
+    distinct = np.array([len({tuple(c) for c in cells[:, i]}) for i in range(cells.shape[1])])
+    return {
+        "timeouts": float(timeout.mean()),
+        "looping": float((distinct <= 2).mean()) if len(distinct) else 0.0,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--starts", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    print("run  timeouts  of them ending in a 1-2 cell loop")
+    for name in args.runs:
+        agent, world, _ = load_trained(
+            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
+        )
+        starts = sample_starts(world, args.starts, rng_for(args.seed, "timeout_loops.starts"))
+        r = timeout_loops(agent, world, starts)
+        print(f"{name}  {r['timeouts']:.3f}  {r['looping']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
