@@ -330,3 +330,15 @@ def test_city_mismatch_allowed_with_the_flag(teacher_workdir):
     assert r.returncode == 0, r.stderr
     config = yaml.safe_load((work / "runs" / "tl-other" / "config.yaml").read_text())
     assert config["env"] == "other" and config["transfer"]["teacher_env"] == "tiny"
+
+
+def test_learner_epsilon_schedule():
+    """With weights the dueling learner starts at the teacher's final epsilon unless
+    --learner-epsilon says otherwise; without weights it keeps the teacher's whole schedule."""
+    teacher = resolve_training({**SMALL, "algo": "dueling"})
+    start, end = teacher["dueling"]["epsilon_start"], teacher["dueling"]["epsilon_end"]
+    assert start != end
+    assert learner_config(teacher, {}, True)["dueling"]["epsilon_start"] == end
+    assert learner_config(teacher, {}, True, epsilon_start=0.3)["dueling"]["epsilon_start"] == 0.3
+    assert learner_config(teacher, {}, False)["dueling"]["epsilon_start"] == start
+    assert teacher["dueling"]["epsilon_start"] == start  # the teacher's config is not modified

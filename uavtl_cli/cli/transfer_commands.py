@@ -56,6 +56,13 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
     help="Only the learner's own decisions start replay transitions.",
 )
 @click.option(
+    "--learner-epsilon",
+    type=click.FloatRange(0.0, 1.0),
+    default=None,
+    help="Dueling learner: epsilon at the start of its schedule [default: the teacher's final "
+    "epsilon, so the transferred policy is not thrown away by random actions].",
+)
+@click.option(
     "--teacher-checkpoint",
     type=click.Choice(CHECKPOINTS),
     default="latest",
@@ -93,6 +100,7 @@ def transfer(
     no_advice,
     no_prefill,
     learner_only,
+    learner_epsilon,
     teacher_checkpoint,
     allow_city_mismatch,
     env,
@@ -164,7 +172,10 @@ def transfer(
 
         teacher_cfg, _ = check_teacher(teacher_run, scenario_cfg, allow_city_mismatch)
         tcfg = learner_config(
-            teacher_cfg["training"], {"episodes": episodes, "seed": seed}, topts["weights"]
+            teacher_cfg["training"],
+            {"episodes": episodes, "seed": seed},
+            topts["weights"],
+            epsilon_start=learner_epsilon,
         )
         run = prepare_run(workdir, name, resume, force)
         row = run_transfer(

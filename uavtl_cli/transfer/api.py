@@ -54,17 +54,22 @@ def check_teacher(
     return cfg, scenario
 
 
-def learner_config(teacher_tcfg: dict, overrides: dict, weights: bool) -> dict:
+def learner_config(
+    teacher_tcfg: dict, overrides: dict, weights: bool, epsilon_start: float | None = None
+) -> dict:
     """The teacher's training config (same architecture) with ``overrides`` (episodes, seed).
 
     With weight transfer the learner starts trained, so the robust policy's distance-seeking
     initialisation is skipped (it would be overwritten) and the dueling learner's epsilon starts
-    at its final value (a random-action phase would throw the transferred policy away)."""
+    at its final value (a random-action phase would throw the transferred policy away), unless
+    ``epsilon_start`` says where its schedule starts (it then anneals as the teacher's did)."""
     tcfg = copy.deepcopy(teacher_tcfg)
     tcfg.update({k: v for k, v in overrides.items() if v is not None})
     if weights:
         tcfg["robust"]["init_steps"] = 0
         tcfg["dueling"]["epsilon_start"] = tcfg["dueling"]["epsilon_end"]
+    if epsilon_start is not None:
+        tcfg["dueling"]["epsilon_start"] = float(epsilon_start)
     return tcfg
 
 
