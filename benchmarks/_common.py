@@ -27,3 +27,15 @@ def machine() -> str:
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"numba {numba.__version__} ({numba.config.NUMBA_NUM_THREADS} threads)"
     )
+
+
+def loop_share(trail, step_m: float) -> float:
+    """Share of trajectories (the columns of ``trail``, positions of shape (T, n, 2)) whose
+    positions cover at most two lattice cells: a greedy policy stuck going back and forth."""
+    import numpy as np
+
+    cells = np.round(np.asarray(trail) / step_m).astype(np.int64)
+    if cells.shape[1] == 0:
+        return 0.0
+    distinct = [len({tuple(c) for c in cells[:, i]}) for i in range(cells.shape[1])]
+    return float(np.mean(np.array(distinct) <= 2))

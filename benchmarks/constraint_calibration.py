@@ -21,6 +21,7 @@ the fallback argmin_a Q_D acts).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,9 @@ from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
 from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import loop_share  # noqa: E402
 
 
 def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) -> dict:
@@ -81,12 +85,10 @@ def dissect_timeouts(agent, world, starts, eps: np.ndarray) -> dict:
         obs = batch.step(action).observation
         recent = [*recent[-39:], batch.positions().copy()]
     timeout = ~batch.reached_goal
-    last = np.round(np.array(recent)[:, timeout] / world.step_m).astype(np.int64)
-    distinct = [len({tuple(c) for c in last[:, i]}) for i in range(last.shape[1])]
     steps = batch.steps.astype(float)
     return {
         "timeouts": float(timeout.mean()),
-        "oscillating": float(np.mean(np.array(distinct) <= 2)) if distinct else 0.0,
+        "oscillating": loop_share(np.array(recent)[:, timeout], world.step_m),
         "infeasible_timeout": infeasible[timeout].sum() / max(steps[timeout].sum(), 1.0),
         "infeasible_reached": infeasible[~timeout].sum() / max(steps[~timeout].sum(), 1.0),
         "negative_eps": float((eps < 0).mean()),

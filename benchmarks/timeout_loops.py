@@ -10,6 +10,7 @@ a policy stuck between two cells from one that wanders.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,9 @@ from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
 from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import loop_share  # noqa: E402
 
 
 def timeout_loops(agent, world, starts: np.ndarray, last: int = 20) -> dict:
@@ -32,11 +36,9 @@ def timeout_loops(agent, world, starts: np.ndarray, last: int = 20) -> dict:
         obs = batch.step(agent.act(obs, batch)).observation
         trail.append(batch.positions().copy())
     timeout = ~batch.reached_goal
-    cells = np.round(np.array(trail)[-last:, timeout] / world.step_m).astype(int)
-    distinct = np.array([len({tuple(c) for c in cells[:, i]}) for i in range(cells.shape[1])])
     return {
         "timeouts": float(timeout.mean()),
-        "looping": float((distinct <= 2).mean()) if len(distinct) else 0.0,
+        "looping": loop_share(np.array(trail)[-last:, timeout], world.step_m),
     }
 
 
