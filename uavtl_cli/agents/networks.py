@@ -14,11 +14,16 @@ class MLP(nn.Sequential):
     forward calls the functional ops directly: the networks are small, so the per-module call
     overhead of ``Sequential`` was a visible share of an update (same numbers)."""
 
+    def __init__(self, *layers: nn.Module):
+        super().__init__(*layers)
+        # a plain tuple (not registered again): the same module objects, so deepcopy, .to() and
+        # load_state_dict keep it in step
+        self._linears = tuple(m for m in layers if isinstance(m, nn.Linear))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        linears = [m for m in self._modules.values() if isinstance(m, nn.Linear)]
-        for layer in linears[:-1]:
+        for layer in self._linears[:-1]:
             x = torch.relu(F.linear(x, layer.weight, layer.bias))
-        last = linears[-1]
+        last = self._linears[-1]
         return F.linear(x, last.weight, last.bias)
 
 
