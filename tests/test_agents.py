@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 import torch
@@ -91,3 +93,81 @@ def test_importance_weight_exponent_anneals_from_start_to_end(end):
     assert seen == pytest.approx([0.4, 0.4 + 0.5 * (end - 0.4), end])
     del agent.cfg["priority_beta_end"]
     assert agent.beta() == pytest.approx(1.0)
+
+
+def _fill_replay(agent, world, steps: int, seed: int = 0) -> None:
+    """Random-action episodes into the agent's replay (no learning)."""
+    from uavtl_cli.sim.core import UAVBatch
+
+    rng = np.random.default_rng(seed)
+    batch = UAVBatch(world, 1)
+    filled = episode = 0
+    while filled < steps:
+        obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
+        agent.begin_episode(obs)
+        while not batch.done[0]:
+            a = int(rng.integers(world.n_actions))
+            o = batch.step(np.array([a]))
+            nxt = o.observation[0].copy()
+            agent.replay.add_step(
+                obs, a, o.cost[0], o.constraint_cost[0], o.reward[0], nxt,
+                bool(o.terminated[0]), bool(o.truncated[0]), agent.episode_eps(), episode,
+            )  # fmt: skip
+            obs, filled = nxt, filled + 1
+        episode += 1
+
+
+def test_twin_constraint_is_the_larger_estimate_and_both_twins_learn():
+    failure = np.zeros((10, 10), np.uint8)
+    failure[3:6, 3:6] = 1
+    world = make_world(failure=failure, budget=2)
+    single = _agent(world)
+    assert single.network_names == ("q_c", "q_d", "policy") and not hasattr(single, "q_d2")
+    agent = _agent(world, twin_constraint=True)
+    assert "q_d2" in agent.network_names and "q_d2_target" in agent.modules()
+    obs = torch.rand(50, 2)
+    with torch.no_grad():
+        feat = agent.q_d.encode(obs)
+        q1, q2 = agent.q_d(obs), agent.q_d2(obs)
+        assert not torch.equal(q1, q2)  # independent initialisations
+        torch.testing.assert_close(agent.constraint_q(feat), torch.maximum(q1, q2))
+    s0 = np.array([0.2, 0.7], np.float32)
+    agent.begin_episode(s0)
+    with torch.no_grad():
+        t0 = torch.as_tensor(s0[None])
+        q_max = torch.maximum(agent.q_d(t0), agent.q_d2(t0))
+        d0 = float((agent.policy_target.probs(t0) * q_max).sum())
+    assert agent.episode_eps() == pytest.approx((world.failure_budget - d0) / agent.q_t0, rel=1e-6)
+
+    _fill_replay(agent, world, 300)
+    before = {
+        n: [p.detach().clone() for p in getattr(agent, n).parameters()] for n in ("q_d", "q_d2")
+    }
+    for _ in range(5):
+        agent.learn()
+    for n, old in before.items():
+        assert any(
+            not torch.equal(a, b) for a, b in zip(old, getattr(agent, n).parameters(), strict=True)
+        )
+
+
+def test_twin_constraint_state_round_trip_continues_exactly():
+    """A checkpoint of a twin agent (networks, targets, the shared optimiser) continues as the
+    uninterrupted agent does."""
+    world = make_world(budget=2)
+    a = _agent(world, twin_constraint=True)
+    _fill_replay(a, world, 200)
+    for _ in range(3):
+        a.learn()
+    buffer = io.BytesIO()  # through a file, as a checkpoint goes (the state shares a's memory)
+    torch.save(a.state_dict(), buffer)
+    buffer.seek(0)
+    b = _agent(world, twin_constraint=True)
+    b.load_state_dict(torch.load(buffer, weights_only=True))
+    for _ in range(3):
+        a.learn()
+        b.learn()
+    for n, m in a.modules().items():
+        other = b.modules()[n].state_dict()
+        for k, v in m.state_dict().items():
+            assert torch.equal(v, other[k]), (n, k)

@@ -61,9 +61,34 @@ class RobustDDQN(Agent):
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
             self.fit_cost_prior(rc["q_prior_steps"])
+        if self.twin_constraint:
+            # Made last, so that a run without it draws every other weight as before.
+            self.q_d2 = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(
+                self.device
+            )
+            self.network_names = ("q_c", "q_d", "q_d2", "policy")
+            self.q_opt.add_param_group({"params": list(self.q_d2.parameters())})
         self.q_c_target = copy.deepcopy(self.q_c)
         self.q_d_target = copy.deepcopy(self.q_d)
         self.policy_target = copy.deepcopy(self.policy)
+        if self.twin_constraint:
+            self.q_d2_target = copy.deepcopy(self.q_d2)
+
+    @property
+    def twin_constraint(self) -> bool:
+        # configs made before the key existed trained one Q_D
+        return bool(self.cfg["robust"].get("twin_constraint", False))
+
+    def constraint_q(self, features: torch.Tensor, target: bool = False) -> torch.Tensor:
+        """Q_D(s, .) as the constraint sees it: one network, or the larger of the twins (an
+        LP that minimises cost under a Q_D bound favours the actions whose Q_D is too low;
+        two estimates err low at the same action less often)."""
+        q_d = self.q_d_target if target else self.q_d
+        q = q_d.head(features)
+        if self.twin_constraint:
+            q_d2 = self.q_d2_target if target else self.q_d2
+            q = torch.maximum(q, q_d2.head(features))
+        return q
 
     def constraint_discount(self) -> float:
         # None (and configs made before the key existed, whose runs were trained that way): d
@@ -154,7 +179,7 @@ class RobustDDQN(Agent):
         with torch.no_grad():
             s0 = self.tensor(obs[None])
             pi_b = self.policy_target.probs(s0)
-            d0 = (pi_b * self.q_d(s0)).sum().item()
+            d0 = (pi_b * self.constraint_q(self.q_d.encode(s0))).sum().item()
         # The CMDP bounds the expected discounted failures; a margin (budget_scale < 1) makes
         # the hard per-episode budget hold in most episodes, not only on average.
         budget = self.cfg["robust"]["budget_scale"] * self.world.failure_budget
@@ -192,28 +217,38 @@ class RobustDDQN(Agent):
         q_c_both = self.cost_q(both, prior=prior, features=feat)
         q_d_both = self.q_d.head(feat)
         q_c_all, q_d_all = q_c_both[:n], q_d_both[:n]
+        if self.twin_constraint:
+            q_d2_all = self.q_d2.head(f_obs)
+            with torch.no_grad():
+                q_d_lp = torch.maximum(q_d_both, self.q_d2.head(feat))
+        else:
+            q_d_lp = q_d_both
         with torch.no_grad():
             # One batched solve gives both safe policies (the solver works row by row): pi*(.|s)
             # from the pre-update Q values is the distillation target, pi*(.|s') the bootstrap
             # policy (the online networks choose, the targets evaluate, as in double Q-learning).
             pi_star, _ = solve_safe_policy(
                 q_c_both.detach().double(),
-                q_d_both.detach().double(),
+                q_d_lp.detach().double(),
                 pi_b,
                 torch.cat([eps, eps]),
             )
             target_pi, pi_next = pi_star[:n], pi_star[n:].float()
             q_c_next_target = self.cost_q(nxt, target=True, prior=prior_next, features=f_nxt)
-            q_d_next_target = self.q_d_target.head(f_nxt)
+            q_d_next_target = self.constraint_q(f_nxt, target=True)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
             y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
-        q_loss = (self.tensor(b.weight) * (delta_c**2 + delta_d**2)).mean()
+        sq_d, td_d = delta_d**2, delta_d.abs()
+        if self.twin_constraint:
+            delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
+            sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
+        q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()
-        self.replay.update_td(b.idx, (delta_c.abs() + delta_d.abs()).detach().cpu().numpy())
+        self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
 
         if self.episode < self.cfg["robust"]["policy_warmup_episodes"]:
             return {"q_loss": q_loss.item()}
@@ -232,6 +267,8 @@ class RobustDDQN(Agent):
         if self.episode % rc["q_target_every"] == 0:
             self.q_c_target.load_state_dict(self.q_c.state_dict())
             self.q_d_target.load_state_dict(self.q_d.state_dict())
+            if self.twin_constraint:
+                self.q_d2_target.load_state_dict(self.q_d2.state_dict())
 
     def extra_counters(self) -> dict:
         return {"eps": self.eps}

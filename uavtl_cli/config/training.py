@@ -102,6 +102,13 @@ TRAIN_SCHEMA: Schema = {
         "q_c_residual": Field(
             "bool", True, "Q_C = network + free-space cost-to-go (the network learns the rest)"
         ),
+        "twin_constraint": Field(
+            "bool",
+            False,
+            "two Q_D networks; the safe policy, eps' and the Q_D targets use their maximum "
+            "(TD3's clipped double Q, for a cost), against the LP's pull toward actions whose "
+            "Q_D is too low",
+        ),
         "policy_warmup_episodes": Field(
             "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
         ),

@@ -18,6 +18,11 @@ def check_same_architecture(teacher: Agent, learner: Agent) -> None:
     if teacher.algo != learner.algo:
         raise BadInputError(f"teacher is {teacher.algo}, learner is {learner.algo}")
     for name in learner.network_names:
+        if name not in teacher.network_names:
+            raise BadInputError(
+                f"the learner has {name} and the teacher does not; weight transfer needs the "
+                "same architecture"
+            )
         t_state = getattr(teacher, name).state_dict()
         l_state = getattr(learner, name).state_dict()
         t_shapes = {k: tuple(v.shape) for k, v in t_state.items()}
