@@ -111,6 +111,12 @@ def main() -> None:
         if prof:
             prof.disable()
             pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+        if algo == "robust":
+            part = policy_part_ms(agent, args.updates)
+            print(
+                f"robust   policy network alone (pi_B at s and s', distillation forward, backward "
+                f"and Adam): {part:.2f} ms = {part / (learn * 1e3):.0%} of the update"
+            )
         step = learn + act
         steps = 5000 * 60  # 5000 episodes of about 60 steps (measured on highrise runs)
         print(
@@ -119,6 +125,31 @@ def main() -> None:
             f"needs about {steps * step / 60:.0f} min"
         )
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
+
+
+def policy_part_ms(agent, updates: int) -> float:
+    """The robust update's share that the paper's 7-layer policy network costs by itself: the
+    baseline pi_B at s and s' (2B rows, no grad) and one distillation step on B rows."""
+    import torch.nn.functional as F
+
+    rows = agent.cfg["batch_size"]
+    feat = agent.policy.encode(torch.rand(2 * rows, 2))
+    target = torch.softmax(torch.rand(rows, agent.n_actions), dim=1)
+
+    def step() -> None:
+        with torch.no_grad():
+            agent.policy_target.head(feat)
+        loss = F.cross_entropy(agent.policy.head(feat[:rows]), target)
+        agent.policy_opt.zero_grad()
+        loss.backward()
+        agent.policy_opt.step()
+
+    for _ in range(20):
+        step()
+    t0 = time.perf_counter()
+    for _ in range(updates):
+        step()
+    return (time.perf_counter() - t0) / updates * 1e3
 
 
 if __name__ == "__main__":
