@@ -78,7 +78,10 @@ def dissect_timeouts(agent, world, starts, eps: np.ndarray) -> dict:
         with torch.no_grad():
             pi_b = agent.policy_target.probs(o).double()
             _, feasible = solve_safe_policy(
-                agent.cost_q(o).double(), agent.q_d(o).double(), pi_b, eps_t
+                agent.cost_q(o).double(),
+                agent.constraint_q(agent.q_d.encode(o)).double(),
+                pi_b,
+                eps_t,
             )
             action = agent.policy(o).argmax(1).numpy()
         infeasible += ~batch.done * ~feasible.numpy()
@@ -114,7 +117,8 @@ def main() -> None:
     gamma_d = agent.constraint_discount()
     s0 = agent.tensor(starts / world.area_m)
     with torch.no_grad():
-        d0 = (agent.policy_target.probs(s0) * agent.q_d(s0)).sum(1).numpy()
+        q_d0 = agent.constraint_q(agent.q_d.encode(s0))  # the larger twin, as the agent sees it
+        d0 = (agent.policy_target.probs(s0) * q_d0).sum(1).numpy()
     budget = agent.cfg["robust"]["budget_scale"] * world.failure_budget
     eps = (budget - d0) / agent.q_t0
     print(
