@@ -66,7 +66,8 @@ def test_eps_prime_is_the_budget_slack_over_q_t(gamma_d, scale):
     agent.begin_episode(obs)
     s0 = torch.as_tensor(obs[None])
     with torch.no_grad():
-        d0 = float((agent.policy_target.probs(s0) * agent.q_d(s0)).sum())
+        q_d = torch.maximum(agent.q_d(s0), agent.q_d2(s0))  # the twins (the default)
+        d0 = float((agent.policy_target.probs(s0) * q_d).sum())
     q_t0 = float(stopping_time_value(0, 30, agent.cfg["discount"] if gamma_d is None else gamma_d))
     assert agent.episode_eps() == pytest.approx((scale * 4 - d0) / q_t0, rel=1e-6)
 
@@ -121,7 +122,7 @@ def test_twin_constraint_is_the_larger_estimate_and_both_twins_learn():
     failure = np.zeros((10, 10), np.uint8)
     failure[3:6, 3:6] = 1
     world = make_world(failure=failure, budget=2)
-    single = _agent(world)
+    single = _agent(world, twin_constraint=False)
     assert single.network_names == ("q_c", "q_d", "policy") and not hasattr(single, "q_d2")
     agent = _agent(world, twin_constraint=True)
     assert "q_d2" in agent.network_names and "q_d2_target" in agent.modules()

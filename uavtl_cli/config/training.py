@@ -104,10 +104,10 @@ TRAIN_SCHEMA: Schema = {
         ),
         "twin_constraint": Field(
             "bool",
-            False,
+            True,
             "two Q_D networks; the safe policy, eps' and the Q_D targets use their maximum "
             "(TD3's clipped double Q, for a cost), against the LP's pull toward actions whose "
-            "Q_D is too low",
+            "Q_D is too low (paper and spec: one Q_D, false)",
         ),
         "policy_warmup_episodes": Field(
             "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
