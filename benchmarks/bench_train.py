@@ -34,9 +34,7 @@ def main() -> None:
     from _common import machine, peak_rss_mib
 
     from uavtl_cli.config.training import resolve_training
-    from uavtl_cli.sim.core import UAVBatch
     from uavtl_cli.sim.env import load_world
-    from uavtl_cli.training.loop import make_agent
 
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)
@@ -68,63 +66,86 @@ def main() -> None:
     ref = (time.perf_counter() - t0) / args.updates
     print(f"reference MLP update: {ref * 1e3:.2f} ms")
 
-    for algo in ("robust", "dueling"):
-        agent = make_agent(resolve_training({"algo": algo}), world, "cpu")
-        rng = np.random.default_rng(0)
-        batch = UAVBatch(world, 1)
-        filled = 0
-        while filled < 5000:  # real transitions from the behaviour policy
-            obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
-            agent.begin_episode(obs)
-            while not batch.done[0]:
-                a = agent.explore(obs, 0)
-                out = batch.step(np.array([a]))
-                nxt = out.observation[0].copy()
-                agent.replay.add_step(
-                    obs,
-                    a,
-                    out.cost[0],
-                    out.constraint_cost[0],
-                    out.reward[0],
-                    nxt,
-                    bool(out.terminated[0]),
-                    bool(out.truncated[0]),
-                    agent.episode_eps(),
-                    0,
-                )
-                obs = nxt
-                filled += 1
-        for _ in range(20):
-            agent.learn()
-        prof = cProfile.Profile() if args.profile else None
-        if prof:
-            prof.enable()
-        t0 = time.perf_counter()
-        for _ in range(args.updates):
-            agent.learn()
-        learn = (time.perf_counter() - t0) / args.updates
-        obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
+    variants = (
+        ("robust", {"algo": "robust"}),
+        ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}}),
+        ("dueling", {"algo": "dueling"}),
+    )
+    agents = {label: filled_agent(world, resolve_training(cfg)) for label, cfg in variants}
+    # Rounds alternate the variants, so that a load change on the shared machine hits them all
+    # alike (the twin / one-Q_D ratio is a 10 % effect); the median round is reported.
+    rounds = {label: [] for label in agents}
+    prof = cProfile.Profile() if args.profile else None
+    for _ in range(4):
+        for label, agent in agents.items():
+            if prof:
+                prof.enable()
+            t0 = time.perf_counter()
+            for _ in range(max(1, args.updates // 4)):
+                agent.learn()
+            rounds[label].append((time.perf_counter() - t0) / max(1, args.updates // 4))
+            if prof:
+                prof.disable()
+    if prof:
+        pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+    rng = np.random.default_rng(1)
+    obs = rng.uniform(0.0, 1.0, 2).astype(np.float32)
+    for label, agent in agents.items():
+        learn = float(np.median(rounds[label]))
         t0 = time.perf_counter()
         for _ in range(args.updates):
             agent.explore(obs, 0)
         act = (time.perf_counter() - t0) / args.updates
-        if prof:
-            prof.disable()
-            pstats.Stats(prof).sort_stats("tottime").print_stats(12)
-        if algo == "robust":
+        if label == "robust":
             part = policy_part_ms(agent, args.updates)
             print(
                 f"robust   policy network alone (pi_B at s and s', distillation forward, backward "
                 f"and Adam): {part:.2f} ms = {part / (learn * 1e3):.0%} of the update"
             )
-        step = learn + act
         steps = 5000 * 60  # 5000 episodes of about 60 steps (measured on highrise runs)
         print(
-            f"{algo:<8} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
+            f"{label:<15} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
             f"reference) + acting {act * 1e3:.2f} ms -> a 5000-episode run of ~{steps} steps "
-            f"needs about {steps * step / 60:.0f} min"
+            f"needs about {steps * (learn + act) / 60:.0f} min"
         )
+    twin = [a / b for a, b in zip(rounds["robust"], rounds["robust, one Q_D"], strict=True)]
+    print(f"twin Q_D (the default) / one Q_D per update: {', '.join(f'{r:.2f}' for r in twin)}")
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
+
+
+def filled_agent(world, cfg: dict):
+    """An agent whose replay holds 5000 real transitions of its behaviour policy, warmed up."""
+    from uavtl_cli.sim.core import UAVBatch
+    from uavtl_cli.training.loop import make_agent
+
+    agent = make_agent(cfg, world, "cpu")
+    rng = np.random.default_rng(0)
+    batch = UAVBatch(world, 1)
+    filled = 0
+    while filled < 5000:
+        obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
+        agent.begin_episode(obs)
+        while not batch.done[0]:
+            a = agent.explore(obs, 0)
+            out = batch.step(np.array([a]))
+            nxt = out.observation[0].copy()
+            agent.replay.add_step(
+                obs,
+                a,
+                out.cost[0],
+                out.constraint_cost[0],
+                out.reward[0],
+                nxt,
+                bool(out.terminated[0]),
+                bool(out.truncated[0]),
+                agent.episode_eps(),
+                0,
+            )
+            obs = nxt
+            filled += 1
+    for _ in range(20):
+        agent.learn()
+    return agent
 
 
 def policy_part_ms(agent, updates: int) -> float:
