@@ -342,3 +342,34 @@ def test_learner_epsilon_schedule():
     assert learner_config(teacher, {}, True, epsilon_start=0.3)["dueling"]["epsilon_start"] == 0.3
     assert learner_config(teacher, {}, False)["dueling"]["epsilon_start"] == start
     assert teacher["dueling"]["epsilon_start"] == start  # the teacher's config is not modified
+
+
+def test_learner_config_file_overrides_training_keys_but_not_the_architecture():
+    teacher = resolve_training({**SMALL, "algo": "dueling"})
+    tcfg = learner_config(
+        teacher, {}, True, config_data={"dueling": {"lr": 1e-5}, "batch_size": 16}
+    )
+    assert tcfg["dueling"]["lr"] == 1e-5 and tcfg["batch_size"] == 16
+    assert teacher["dueling"]["lr"] != 1e-5  # the teacher's config is not modified
+    with pytest.raises(BadInputError, match="dueling.hidden.*same"):
+        learner_config(teacher, {}, True, config_data={"dueling": {"hidden": [8, 8]}})
+    with pytest.raises(BadInputError, match="unknown key 'dueling.lrr'"):
+        learner_config(teacher, {}, True, config_data={"dueling": {"lrr": 1e-5}})
+    with pytest.raises(BadInputError, match="twin_constraint"):
+        learner_config(teacher, {}, True, config_data={"robust": {"twin_constraint": False}})
+
+
+def test_transfer_command_reads_a_learner_config(teacher_workdir, tmp_path):
+    _, work = teacher_workdir
+    cfg = tmp_path / "ft.yaml"
+    cfg.write_text("dueling: {lr: 2.0e-5}\n")
+    args = ("--teacher", "dueling-sub6", "--config", str(cfg), "--episodes", "2", "--quiet")
+    r = run_uavtl("transfer", *args, "--name", "tl-ft", "--prefill-episodes", "5", workdir=work)
+    assert r.returncode == 0, r.stderr
+    config = yaml.safe_load((work / "runs" / "tl-ft" / "config.yaml").read_text())
+    assert config["training"]["dueling"]["lr"] == 2.0e-5
+    cfg.write_text("dueling: [1, 2]\n")
+    r = run_uavtl("transfer", *args, "--name", "tl-ft2", workdir=work)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode != 0 and len(lines) == 1 and lines[0].startswith("error:"), r.stderr
+    assert not (work / "runs" / "tl-ft2").exists()  # refused before a run folder was made

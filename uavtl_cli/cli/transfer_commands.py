@@ -8,7 +8,7 @@ import click
 
 from uavtl_cli.cli.common import console, workdir_option
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.training.api import prepare_run, resolve_device
+from uavtl_cli.training.api import prepare_run, read_config_file, resolve_device
 from uavtl_cli.training.load import CHECKPOINTS
 from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 
@@ -63,6 +63,14 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
     "epsilon, so the transferred policy is not thrown away by random actions].",
 )
 @click.option(
+    "--config",
+    "config_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="YAML of training keys for the learner over the teacher's config (for example "
+    "'dueling: {lr: 1e-4}'); keys that shape the networks are refused.",
+)
+@click.option(
     "--teacher-checkpoint",
     type=click.Choice(CHECKPOINTS),
     default="latest",
@@ -101,6 +109,7 @@ def transfer(
     no_prefill,
     learner_only,
     learner_epsilon,
+    config_file,
     teacher_checkpoint,
     allow_city_mismatch,
     env,
@@ -130,6 +139,8 @@ def transfer(
 
     workdir = Path(workdir)
     if resume:
+        if config_file:
+            raise BadInputError("--resume continues the run with its stored config; drop --config")
         run = prepare_run(workdir, name, resume, force)
         stored = run.read_config()
         if "transfer" not in stored:
@@ -176,6 +187,8 @@ def transfer(
             {"episodes": episodes, "seed": seed},
             topts["weights"],
             epsilon_start=learner_epsilon,
+            config_data=read_config_file(config_file) if config_file else None,
+            config_source=config_file or "learner config",
         )
         run = prepare_run(workdir, name, resume, force)
         row = run_transfer(

@@ -50,20 +50,26 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
     return run
 
 
-def training_config(config_file: str | None, flags: dict) -> dict:
-    """Defaults <- --config YAML <- flags (validated)."""
+def read_config_file(config_file: str) -> dict:
+    """The mapping in a training-config YAML file (validated by the caller)."""
     import yaml
 
+    try:
+        data = yaml.safe_load(Path(config_file).read_text(encoding="utf-8")) or {}
+    except OSError as exc:
+        raise BadInputError(f"{config_file}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError:
+        raise BadInputError(f"{config_file}: malformed YAML") from None
+    if not isinstance(data, dict):
+        raise BadInputError(f"{config_file}: expected a mapping of training keys")
+    return data
+
+
+def training_config(config_file: str | None, flags: dict) -> dict:
+    """Defaults <- --config YAML <- flags (validated)."""
     from uavtl_cli.config.training import resolve_training
 
-    data: dict = {}
-    if config_file:
-        try:
-            data = yaml.safe_load(Path(config_file).read_text(encoding="utf-8")) or {}
-        except OSError as exc:
-            raise BadInputError(f"{config_file}: cannot read ({exc.strerror})") from None
-        except yaml.YAMLError:
-            raise BadInputError(f"{config_file}: malformed YAML") from None
+    data = read_config_file(config_file) if config_file else {}
     cfg = resolve_training(data, config_file or "training config")
     return resolve_training(
         {**cfg, **{k: v for k, v in flags.items() if v is not None}}, "command line"

@@ -54,16 +54,46 @@ def check_teacher(
     return cfg, scenario
 
 
+# Keys that shape the networks: weight transfer copies them, so a learner may not change them.
+ARCHITECTURE_KEYS = (
+    ("algo",),
+    ("position_octaves",),
+    ("robust", "q_hidden"),
+    ("robust", "policy_hidden"),
+    ("robust", "twin_constraint"),
+    ("dueling", "hidden"),
+)
+
+
 def learner_config(
-    teacher_tcfg: dict, overrides: dict, weights: bool, epsilon_start: float | None = None
+    teacher_tcfg: dict,
+    overrides: dict,
+    weights: bool,
+    epsilon_start: float | None = None,
+    config_data: dict | None = None,
+    config_source: str = "learner config",
 ) -> dict:
-    """The teacher's training config (same architecture) with ``overrides`` (episodes, seed).
+    """The teacher's training config (same architecture) with ``overrides`` (episodes, seed)
+    and ``config_data`` (a ``--config`` file: any training key but the architecture's, e.g. a
+    smaller learning rate for fine-tuning), validated like a training config.
 
     With weight transfer the learner starts trained, so the robust policy's distance-seeking
     initialisation is skipped (it would be overwritten) and the dueling learner's epsilon starts
     at its final value (a random-action phase would throw the transferred policy away), unless
     ``epsilon_start`` says where its schedule starts (it then anneals as the teacher's did)."""
+    from uavtl_cli.config.scenario import merge_validated
+    from uavtl_cli.config.training import TRAIN_SCHEMA
+
     tcfg = copy.deepcopy(teacher_tcfg)
+    if config_data:
+        merge_validated(TRAIN_SCHEMA, tcfg, config_data, config_source)
+        for path in ARCHITECTURE_KEYS:
+            theirs, ours = _lookup(teacher_tcfg, path), _lookup(tcfg, path)
+            if theirs != ours:
+                raise BadInputError(
+                    f"{config_source}: key '{'.'.join(path)}' would change the teacher's "
+                    f"architecture ({theirs} -> {ours}); weight transfer needs the same"
+                )
     tcfg.update({k: v for k, v in overrides.items() if v is not None})
     if weights:
         tcfg["robust"]["init_steps"] = 0
@@ -116,3 +146,12 @@ def run_transfer(
         AdvisedTrainer, teacher=teacher_agent, teacher_world=teacher_world, topts=opts
     )
     return run_training(run, scenario, tcfg, band, device, quiet, resume, factory, extra)
+
+
+def _lookup(cfg: dict, path: tuple[str, ...]):
+    """cfg[path[0]][path[1]]..., or None where a key is missing (configs of older runs)."""
+    for key in path:
+        if not isinstance(cfg, dict) or key not in cfg:
+            return None
+        cfg = cfg[key]
+    return cfg
