@@ -130,6 +130,7 @@ def transfer(
     Examples:
       uavtl transfer --teacher run1
       uavtl transfer --teacher run1 --name tl-noadvice --no-advice
+      uavtl transfer --teacher run1 --name tl-ft --config finetune.yaml
       uavtl eval --compare run2 mmwave-scratch
     """
     from uavtl_cli.config.scenario import load_scenario
