@@ -17,6 +17,11 @@ policy's target copy. Per training step:
 5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
    infinite where pi* is zero).
 
+With ``robust.twin_constraint`` (the default) Q_D is a pair of networks trained on the same
+targets, and steps 2-3 use their elementwise maximum: the LP favours actions whose Q_D is too
+low, and two estimates err low at the same action less often (TD3's clipped double Q, for a
+cost; docs/training.md has the measurements).
+
 Target copies: the policy every 5 episodes, Q_C and Q_D every 25 episodes (the paper's
 periods). The policy starts distance-seeking: it is fitted to pi(a|s) ~ exp(-|q'_a - q_F| / T)
 before training (the paper fits the inverse distance; the temperature makes it a distribution
