@@ -172,3 +172,30 @@ def test_twin_constraint_state_round_trip_continues_exactly():
         other = b.modules()[n].state_dict()
         for k, v in m.state_dict().items():
             assert torch.equal(v, other[k]), (n, k)
+
+
+def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
+    """policy_lr_end / q_lr_end: each update runs at the linear interpolation for the run's
+    progress (every parameter group, the twins' included); null, or a config made before the
+    keys existed, keeps the optimiser's rate untouched."""
+    world = make_world(budget=2)
+    agent = _agent(world, policy_lr=1e-4, policy_lr_end=1e-6, q_lr=2e-4, q_lr_end=2e-5)
+    agent.cfg["episodes"] = 10
+    _fill_replay(agent, world, 200)
+    for episode in (0, 5, 10):
+        agent.episode = episode
+        agent.learn()
+        t = episode / 10
+        assert agent.policy_opt.param_groups[0]["lr"] == pytest.approx(1e-4 + t * (1e-6 - 1e-4))
+        assert len(agent.q_opt.param_groups) == 2  # Q_C + Q_D, and the second twin
+        for group in agent.q_opt.param_groups:
+            assert group["lr"] == pytest.approx(2e-4 + t * (2e-5 - 2e-4))
+
+    constant = _agent(world, policy_lr=3e-4)
+    constant.cfg["episodes"] = 10
+    del constant.cfg["robust"]["q_lr_end"]  # an older run's config
+    _fill_replay(constant, world, 200)
+    constant.episode = 7
+    constant.learn()
+    assert constant.policy_opt.param_groups[0]["lr"] == 3e-4
+    assert all(g["lr"] == constant.cfg["robust"]["q_lr"] for g in constant.q_opt.param_groups)

@@ -37,7 +37,7 @@ import torch
 import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
-from uavtl_cli.agents.networks import PolicyNetwork, QNetwork
+from uavtl_cli.agents.networks import PolicyNetwork, QNetwork, linear_schedule
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 
@@ -250,6 +250,7 @@ class RobustDDQN(Agent):
             delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
             sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
         q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
+        self._anneal_lr(self.q_opt, "q_lr")
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()
@@ -259,10 +260,22 @@ class RobustDDQN(Agent):
             return {"q_loss": q_loss.item()}
         logp = torch.log_softmax(self.policy.head(f_obs), dim=1)
         policy_loss = -(target_pi.float() * logp).sum(1).mean()
+        self._anneal_lr(self.policy_opt, "policy_lr")
         self.policy_opt.zero_grad()
         policy_loss.backward()
         self.policy_opt.step()
         return {"q_loss": q_loss.item(), "policy_loss": policy_loss.item()}
+
+    def _anneal_lr(self, optimizer: torch.optim.Optimizer, key: str) -> None:
+        """Set ``key``'s learning rate for this update: constant, or linear from ``key`` to
+        ``key + "_end"`` over the run (configs made before the keys existed: constant)."""
+        rc = self.cfg["robust"]
+        end = rc.get(f"{key}_end")
+        if end is None:
+            return
+        lr = linear_schedule(rc[key], end, 1.0, self.progress())
+        for group in optimizer.param_groups:
+            group["lr"] = lr
 
     def end_episode(self) -> None:
         super().end_episode()

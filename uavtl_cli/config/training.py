@@ -68,6 +68,24 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             exclusive_minimum=True,
         ),
+        "q_lr_end": Field(
+            "float",
+            None,
+            "q_lr annealed linearly to this value over the run (null = constant)",
+            0.0,
+            exclusive_minimum=True,
+            nullable=True,
+        ),
+        "policy_lr_end": Field(
+            "float",
+            None,
+            "policy_lr annealed linearly to this value over the run (null = constant); a "
+            "policy slower than its critics late in training is the two-timescale setting of "
+            "the convergence proofs (Chow et al. 2018)",
+            0.0,
+            exclusive_minimum=True,
+            nullable=True,
+        ),
         "q_hidden": Field("ints", [64, 64, 32], "hidden widths of Q_C and Q_D"),
         "policy_hidden": Field("ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi"),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
