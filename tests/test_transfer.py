@@ -166,9 +166,9 @@ def test_learner_only_stores_its_own_decisions(tmp_path):
     teacher = _agent("dueling", sub6, seed=3)
     counts = {}
     for only in (False, True):
-        trainer = _advised(
-            tmp_path / str(only), "dueling", teacher, {"teacher_transitions": not only}
-        )
+        # few prefill episodes, so that the teacher surely acts in some states
+        topts = {"teacher_transitions": not only, "prefill_episodes": 4}
+        trainer = _advised(tmp_path / str(only), "dueling", teacher, topts)
         trainer.train(stop_after=3)
         with trainer.run.episodes_csv.open() as f:
             rows = list(csv.DictReader(f))
@@ -342,6 +342,24 @@ def test_learner_epsilon_schedule():
     assert learner_config(teacher, {}, True, epsilon_start=0.3)["dueling"]["epsilon_start"] == 0.3
     assert learner_config(teacher, {}, False)["dueling"]["epsilon_start"] == start
     assert teacher["dueling"]["epsilon_start"] == start  # the teacher's config is not modified
+
+
+def test_dueling_learner_fine_tunes_at_a_fifth_of_the_teachers_rate():
+    """With weights, the dueling learner's rate is the teacher's times the fine-tune scale; a
+    --config rate wins; without weights (from scratch) and for robust rates nothing changes."""
+    from uavtl_cli.transfer.defaults import DUELING_FINETUNE_LR_SCALE
+
+    teacher = resolve_training({**SMALL, "algo": "dueling", "dueling": {"lr": 3e-4}})
+    assert DUELING_FINETUNE_LR_SCALE == 0.2
+    assert learner_config(teacher, {}, True)["dueling"]["lr"] == pytest.approx(6e-5)
+    assert learner_config(teacher, {}, False)["dueling"]["lr"] == 3e-4
+    given = learner_config(teacher, {}, True, config_data={"dueling": {"lr": 2e-5}})
+    assert given["dueling"]["lr"] == 2e-5
+    assert teacher["dueling"]["lr"] == 3e-4  # the teacher's config is not modified
+    robust = resolve_training({**SMALL, "algo": "robust"})
+    learner = learner_config(robust, {}, True)
+    assert learner["robust"]["q_lr"] == robust["robust"]["q_lr"]
+    assert learner["robust"]["policy_lr"] == robust["robust"]["policy_lr"]
 
 
 def test_learner_config_file_overrides_training_keys_but_not_the_architecture():

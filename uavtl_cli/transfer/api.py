@@ -13,7 +13,7 @@ from uavtl_cli.config.scenario import config_hash
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.runs import RunDir
 from uavtl_cli.transfer.advice import AdvisedTrainer
-from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER, DUELING_FINETUNE_LR_SCALE
 
 TEACHER_BAND = "sub6"
 
@@ -78,9 +78,11 @@ def learner_config(
     smaller learning rate for fine-tuning), validated like a training config.
 
     With weight transfer the learner starts trained, so the robust policy's distance-seeking
-    initialisation is skipped (it would be overwritten) and the dueling learner's epsilon starts
+    initialisation is skipped (it would be overwritten), the dueling learner's epsilon starts
     at its final value (a random-action phase would throw the transferred policy away), unless
-    ``epsilon_start`` says where its schedule starts (it then anneals as the teacher's did)."""
+    ``epsilon_start`` says where its schedule starts (it then anneals as the teacher's did), and
+    the dueling learner fine-tunes at ``DUELING_FINETUNE_LR_SCALE`` times the teacher's learning
+    rate unless ``config_data`` sets ``dueling.lr``."""
     from uavtl_cli.config.scenario import merge_validated
     from uavtl_cli.config.training import TRAIN_SCHEMA
 
@@ -98,6 +100,8 @@ def learner_config(
     if weights:
         tcfg["robust"]["init_steps"] = 0
         tcfg["dueling"]["epsilon_start"] = tcfg["dueling"]["epsilon_end"]
+        if "lr" not in (config_data or {}).get("dueling", {}):
+            tcfg["dueling"]["lr"] = teacher_tcfg["dueling"]["lr"] * DUELING_FINETUNE_LR_SCALE
     if epsilon_start is not None:
         tcfg["dueling"]["epsilon_start"] = float(epsilon_start)
     return tcfg

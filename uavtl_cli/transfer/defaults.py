@@ -16,3 +16,10 @@ DEFAULT_TRANSFER = {
     "teacher_transitions": True,
     "teacher_checkpoint": "latest",
 }
+
+# A dueling learner that starts from the teacher's weights fine-tunes at a fifth of the teacher's
+# learning rate unless its --config sets dueling.lr: at the teacher's 5e-4 the transferred policy
+# was trained away (final success 0.034-0.130 below scratch in the three cities); at 1e-4 it
+# ended +0.012 / +0.022 / -0.006 from scratch and reached the threshold sooner in every city
+# (docs/results.md). The robust learner keeps the teacher's rates (measured there at those).
+DUELING_FINETUNE_LR_SCALE = 0.2
