@@ -177,7 +177,10 @@ def test_twin_constraint_state_round_trip_continues_exactly():
 def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
     """policy_lr_end / q_lr_end: each update runs at the linear interpolation for the run's
     progress (every parameter group, the twins' included); null, or a config made before the
-    keys existed, keeps the optimiser's rate untouched."""
+    keys existed, keeps the optimiser's rate untouched. The defaults anneal (policy to 1e-6,
+    Q to 1e-5)."""
+    defaults = resolve_training({"algo": "robust"})["robust"]
+    assert (defaults["policy_lr_end"], defaults["q_lr_end"]) == (1e-6, 1e-5)
     world = make_world(budget=2)
     agent = _agent(world, policy_lr=1e-4, policy_lr_end=1e-6, q_lr=2e-4, q_lr_end=2e-5)
     agent.cfg["episodes"] = 10
@@ -191,7 +194,7 @@ def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
         for group in agent.q_opt.param_groups:
             assert group["lr"] == pytest.approx(2e-4 + t * (2e-5 - 2e-4))
 
-    constant = _agent(world, policy_lr=3e-4)
+    constant = _agent(world, policy_lr=3e-4, policy_lr_end=None)
     constant.cfg["episodes"] = 10
     del constant.cfg["robust"]["q_lr_end"]  # an older run's config
     _fill_replay(constant, world, 200)

@@ -70,18 +70,18 @@ TRAIN_SCHEMA: Schema = {
         ),
         "q_lr_end": Field(
             "float",
-            None,
-            "q_lr annealed linearly to this value over the run (null = constant)",
+            1e-5,
+            "q_lr annealed linearly to this value over the run (null = constant, as in the paper)",
             0.0,
             exclusive_minimum=True,
             nullable=True,
         ),
         "policy_lr_end": Field(
             "float",
-            None,
-            "policy_lr annealed linearly to this value over the run (null = constant); a "
-            "policy slower than its critics late in training is the two-timescale setting of "
-            "the convergence proofs (Chow et al. 2018)",
+            1e-6,
+            "policy_lr annealed linearly to this value over the run (null = constant, as in "
+            "the paper); a policy slower than its critics late in training is the two-timescale "
+            "setting of the convergence proofs (Chow et al. 2018)",
             0.0,
             exclusive_minimum=True,
             nullable=True,
