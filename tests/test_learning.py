@@ -70,8 +70,7 @@ def test_agents_end_well_above_random(baselines, trained, algo):
     reason="issue 4: after 150 episodes on this map (budget 2) the robust agent still breaks "
     "the budget in 21-25 % of the evaluation episodes with one Q_D, 20 / 50 % with the twins "
     "and 18.5 / 50 % with the twins and annealed rates (seeds 0 / 1; greedy: 50 %): the CMDP "
-    "bounds the mean number of failures, which lets a "
-    "mean of 2 put many episodes over 2",
+    "bounds the mean number of failures, which lets a mean of 2 put many episodes over 2",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
