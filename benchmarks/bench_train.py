@@ -1,7 +1,7 @@
 """Training speed: gradient updates per second per algorithm, the cost of one training step,
 where the time goes, and peak memory.
 
-    python benchmarks/bench_train.py [--env highrise] [--updates 300] [--profile]
+    python benchmarks/bench_train.py [--env highrise] [--updates 300] [--profile] [--threads 1]
 
 Target (issue 4): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20 minutes on
 this 2-core machine, peak memory <= 2 GiB. The reference is one Adam update of a plain
@@ -29,6 +29,12 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--workdir", default="uavtl-work")
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch intra-op threads (training uses 1: two were slower, docs/performance.md)",
+    )
     args = ap.parse_args()
 
     from _common import machine, peak_rss_mib
@@ -36,10 +42,10 @@ def main() -> None:
     from uavtl_cli.config.training import resolve_training
     from uavtl_cli.sim.env import load_world
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     torch.set_flush_denormal(True)
     world = load_world(args.env, "sub6", workdir=args.workdir)
-    print(f"machine: {machine()}, torch {torch.__version__} (1 thread)")
+    print(f"machine: {machine()}, torch {torch.__version__} ({args.threads} thread(s))")
 
     net = torch.nn.Sequential(
         torch.nn.Linear(2, 512),
