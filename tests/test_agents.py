@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import torch
 from tests.worlds import make_world
 from uavtl_cli.agents.safe_policy import stopping_time_value
 from uavtl_cli.config.training import resolve_training
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.loop import make_agent
 
 SMALL = {"robust": {"q_hidden": [8], "policy_hidden": [8], "init_steps": 0, "replay_size": 100}}
@@ -202,3 +204,24 @@ def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
     constant.learn()
     assert constant.policy_opt.param_groups[0]["lr"] == 3e-4
     assert all(g["lr"] == constant.cfg["robust"]["q_lr"] for g in constant.q_opt.param_groups)
+
+
+def test_cosine_schedule_follows_half_a_cosine_to_the_end_rates():
+    """lr_schedule: cosine: the rate at progress t is end + (start - end)(1 + cos(pi t)) / 2 for
+    both optimisers; the default stays linear and an unknown shape is refused."""
+    assert resolve_training({"algo": "robust"})["robust"]["lr_schedule"] == "linear"
+    world = make_world(budget=2)
+    agent = _agent(
+        world, policy_lr=1e-4, policy_lr_end=1e-7, q_lr=1e-4, q_lr_end=1e-6, lr_schedule="cosine"
+    )
+    agent.cfg["episodes"] = 20
+    _fill_replay(agent, world, 200)
+    for episode, t in ((0, 0.0), (10, 0.5), (18, 0.9), (20, 1.0)):
+        agent.episode = episode
+        agent.learn()
+        half = 0.5 * (1 + math.cos(math.pi * t))
+        assert agent.policy_opt.param_groups[0]["lr"] == pytest.approx(1e-7 + (1e-4 - 1e-7) * half)
+        for group in agent.q_opt.param_groups:
+            assert group["lr"] == pytest.approx(1e-6 + (1e-4 - 1e-6) * half)
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"lr_schedule": "step"}})

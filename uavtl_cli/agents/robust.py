@@ -37,7 +37,12 @@ import torch
 import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
-from uavtl_cli.agents.networks import PolicyNetwork, QNetwork, linear_schedule
+from uavtl_cli.agents.networks import (
+    PolicyNetwork,
+    QNetwork,
+    cosine_schedule,
+    linear_schedule,
+)
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 
@@ -267,13 +272,17 @@ class RobustDDQN(Agent):
         return {"q_loss": q_loss.item(), "policy_loss": policy_loss.item()}
 
     def _anneal_lr(self, optimizer: torch.optim.Optimizer, key: str) -> None:
-        """Set ``key``'s learning rate for this update: constant, or linear from ``key`` to
-        ``key + "_end"`` over the run (configs made before the keys existed: constant)."""
+        """Set ``key``'s learning rate for this update: constant, or annealed from ``key`` to
+        ``key + "_end"`` over the run along ``lr_schedule`` (configs made before the keys
+        existed: constant, and linear)."""
         rc = self.cfg["robust"]
         end = rc.get(f"{key}_end")
         if end is None:
             return
-        lr = linear_schedule(rc[key], end, 1.0, self.progress())
+        if rc.get("lr_schedule", "linear") == "cosine":
+            lr = cosine_schedule(rc[key], end, self.progress())
+        else:
+            lr = linear_schedule(rc[key], end, 1.0, self.progress())
         for group in optimizer.param_groups:
             group["lr"] = lr
 

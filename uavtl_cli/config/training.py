@@ -86,6 +86,13 @@ TRAIN_SCHEMA: Schema = {
             exclusive_minimum=True,
             nullable=True,
         ),
+        "lr_schedule": Field(
+            "str",
+            "linear",
+            "shape of the annealing of q_lr and policy_lr to their end values: linear, or cosine "
+            "(half a cosine: the rates spend the last tenth of the run near their end values)",
+            choices=("linear", "cosine"),
+        ),
         "q_hidden": Field("ints", [64, 64, 32], "hidden widths of Q_C and Q_D"),
         "policy_hidden": Field("ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi"),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
