@@ -1,0 +1,92 @@
+"""Does the robust agent break the budget because its policy network lags the safe policy?
+
+The robust agent acts greedily with its distilled policy pi_hat. Chow et al.'s SDQN acts with
+the safe policy pi* itself, solved at every state from Q_C and Q_D. This evaluates a trained run
+on the standard starts both ways, and with pi* under tighter budgets (budget_scale x d_th in
+eps' at evaluation only): if the violations came from distillation lag, pi* would cut them; if
+they came from Q_D rating risky paths as safe, neither acting with pi* nor a tighter budget
+helps much. It also splits the violations into starts the oracle can solve within the budget
+and starts it cannot.
+
+    python benchmarks/safe_policy_acting.py --workdir WORKDIR --run RUN [--checkpoint latest|best]
+        [--scales 1.0 0.85 0.7 0.5]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from uavtl_cli.agents.safe_policy import solve_safe_policy
+from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+from uavtl_cli.policies.base import Policy
+from uavtl_cli.policies.oracle import oracle_steps
+from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+
+class SafePolicyGreedy(Policy):
+    """argmax_a pi*(a|s), with the episode's eps' from pi_B and Q_D at the start (as in
+    training) and the budget scaled by ``budget_scale``."""
+
+    def __init__(self, agent, budget_scale: float) -> None:
+        self.agent, self.budget_scale = agent, budget_scale
+        self.name = f"pi* x{budget_scale:g}"
+        self.eps = torch.zeros(0, dtype=torch.float64)
+
+    def reset(self, world, starts: np.ndarray, rng: np.random.Generator) -> None:
+        a = self.agent
+        s0 = a.tensor(starts / world.area_m)
+        with torch.no_grad():
+            q_d = a.constraint_q(a.q_d.encode(s0))
+            d0 = (a.policy_target.probs(s0) * q_d).sum(1).double()
+        self.eps = (self.budget_scale * world.failure_budget - d0) / a.q_t0
+
+    def act(self, obs: np.ndarray, batch) -> np.ndarray:
+        a = self.agent
+        o = a.tensor(obs)
+        with torch.no_grad():
+            pi, _ = solve_safe_policy(
+                a.cost_q(o).double(),
+                a.constraint_q(a.q_d.encode(o)).double(),
+                a.policy_target.probs(o).double(),
+                self.eps,
+            )
+        return pi.argmax(1).numpy()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--run", required=True)
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    ap.add_argument("--scales", type=float, nargs="+", default=[1.0, 0.85, 0.7, 0.5])
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    agent, world, config = load_trained(
+        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
+    )
+    if agent.algo != "robust":
+        raise SystemExit("error: the run is not a robust DDQN")
+    ev = config["scenario"]["evaluation"]
+    starts = evaluation_starts(world, ev["episodes"], ev["seed"])
+    solvable = oracle_steps(world, starts) >= 0
+    oracle_rate = solvable.mean()
+    where = f"{world.env}/{world.band}, {len(starts)} standard starts"
+    print(f"{args.run} ({args.checkpoint}): {where}")
+    print("policy        normalised  violations  timeouts  violations on solvable / unsolvable")
+    policies = [agent] + [SafePolicyGreedy(agent, s) for s in args.scales]
+    for policy in policies:
+        e = rollout(policy, world, starts, ev["seed"])
+        label = "pi_hat" if policy is agent else policy.name
+        print(
+            f"{label:12s}  {e.success.mean() / oracle_rate:10.3f}  {e.violation.mean():10.3f}  "
+            f"{e.timeout.mean():8.3f}  {e.violation[solvable].sum():4d} / "
+            f"{e.violation[~solvable].sum():d}"
+        )
+
+
+if __name__ == "__main__":
+    main()
