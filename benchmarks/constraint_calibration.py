@@ -115,12 +115,9 @@ def main() -> None:
     rng = rng_for(args.seed, "calibration")
     starts = sample_starts(world, args.starts, rng)
     gamma_d = agent.constraint_discount()
-    s0 = agent.tensor(starts / world.area_m)
-    with torch.no_grad():
-        q_d0 = agent.constraint_q(agent.q_d.encode(s0))  # the larger twin, as the agent sees it
-        d0 = (agent.policy_target.probs(s0) * q_d0).sum(1).numpy()
+    d0_t = agent.baseline_failures(agent.tensor(starts / world.area_m))
+    eps, d0 = agent.start_eps(d0_t).numpy(), d0_t.numpy()
     budget = agent.cfg["robust"]["budget_scale"] * world.failure_budget
-    eps = (budget - d0) / agent.q_t0
     print(
         f"{args.run}: {world.env}/{world.band}, d_th = {world.failure_budget}, constraint "
         f"budget {budget:g}, failure discount {gamma_d}, {args.starts} random starts"

@@ -38,11 +38,8 @@ class SafePolicyGreedy(Policy):
 
     def reset(self, world, starts: np.ndarray, rng: np.random.Generator) -> None:
         a = self.agent
-        s0 = a.tensor(starts / world.area_m)
-        with torch.no_grad():
-            q_d = a.constraint_q(a.q_d.encode(s0))
-            d0 = (a.policy_target.probs(s0) * q_d).sum(1).double()
-        self.eps = (self.budget_scale * world.failure_budget - d0) / a.q_t0
+        d0 = a.baseline_failures(a.tensor(starts / world.area_m))
+        self.eps = a.start_eps(d0, self.budget_scale)
 
     def act(self, obs: np.ndarray, batch) -> np.ndarray:
         a = self.agent

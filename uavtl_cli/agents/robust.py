@@ -186,14 +186,21 @@ class RobustDDQN(Agent):
 
     # -- acting --------------------------------------------------------------------------
     def begin_episode(self, obs: np.ndarray) -> None:
+        self.eps = float(self.start_eps(self.baseline_failures(self.tensor(obs[None])))[0])
+
+    def baseline_failures(self, s0: torch.Tensor) -> torch.Tensor:
+        """pi_B(.|s0)^T Q_D(s0, .) per start (float64): the failures the constraint expects of
+        the baseline policy, as eps' sees them (the larger twin)."""
         with torch.no_grad():
-            s0 = self.tensor(obs[None])
-            pi_b = self.policy_target.probs(s0)
-            d0 = (pi_b * self.constraint_q(self.q_d.encode(s0))).sum().item()
-        # The CMDP bounds the expected discounted failures; a margin (budget_scale < 1) makes
-        # the hard per-episode budget hold in most episodes, not only on average.
-        budget = self.cfg["robust"]["budget_scale"] * self.world.failure_budget
-        self.eps = (budget - d0) / self.q_t0
+            q_d = self.constraint_q(self.q_d.encode(s0))
+            return (self.policy_target.probs(s0) * q_d).sum(1).double()
+
+    def start_eps(self, d0: torch.Tensor, budget_scale: float | None = None) -> torch.Tensor:
+        """eps' = (budget - d0) / Q_T(0) per start. The CMDP bounds the expected failures; a
+        margin (budget_scale < 1, the config's unless given) makes the hard per-episode budget
+        hold in most episodes, not only on average."""
+        scale = self.cfg["robust"]["budget_scale"] if budget_scale is None else budget_scale
+        return (scale * self.world.failure_budget - d0) / self.q_t0
 
     def episode_eps(self) -> float:
         return self.eps
