@@ -39,3 +39,34 @@ def loop_share(trail, step_m: float) -> float:
         return 0.0
     distinct = [len({tuple(c) for c in cells[:, i]}) for i in range(cells.shape[1])]
     return float(np.mean(np.array(distinct) <= 2))
+
+
+def run_parser(doc: str):
+    """An argument parser for a benchmark that reads one trained run: --workdir, --run,
+    --checkpoint (the script adds its own options)."""
+    import argparse
+    from pathlib import Path
+
+    from uavtl_cli.training.load import CHECKPOINTS
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--run", required=True)
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    return ap
+
+
+def load_run(args, robust: bool = False):
+    """(agent, world, config) of ``args.run`` at one torch thread; ``robust``: refuse any other
+    algorithm with a one-line error."""
+    import torch
+
+    from uavtl_cli.training.load import find_run, load_trained
+
+    torch.set_num_threads(1)
+    agent, world, config = load_trained(
+        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
+    )
+    if robust and agent.algo != "robust":
+        raise SystemExit("error: the run is not a robust DDQN")
+    return agent, world, config

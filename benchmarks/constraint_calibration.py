@@ -20,7 +20,6 @@ the fallback argmin_a Q_D acts).
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -31,10 +30,9 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
-from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import loop_share  # noqa: E402
+from _common import load_run, loop_share, run_parser  # noqa: E402
 
 
 def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) -> dict:
@@ -99,19 +97,11 @@ def dissect_timeouts(agent, world, starts, eps: np.ndarray) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
-    ap.add_argument("--run", required=True)
+    ap = run_parser(__doc__)
     ap.add_argument("--starts", type=int, default=400)
     ap.add_argument("--seed", type=int, default=123)
-    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    agent, world, config = load_trained(
-        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
-    )
-    if agent.algo != "robust":
-        raise SystemExit("error: the run is not a robust DDQN")
+    agent, world, config = load_run(args, robust=True)
     rng = rng_for(args.seed, "calibration")
     starts = sample_starts(world, args.starts, rng)
     gamma_d = agent.constraint_discount()

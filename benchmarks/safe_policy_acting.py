@@ -14,7 +14,7 @@ and starts it cannot.
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +24,9 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.base import Policy
 from uavtl_cli.policies.oracle import oracle_steps
-from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import load_run, run_parser  # noqa: E402
 
 
 class SafePolicyGreedy(Policy):
@@ -55,18 +57,10 @@ class SafePolicyGreedy(Policy):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
-    ap.add_argument("--run", required=True)
-    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    ap = run_parser(__doc__)
     ap.add_argument("--scales", type=float, nargs="+", default=[1.0, 0.85, 0.7, 0.5])
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    agent, world, config = load_trained(
-        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
-    )
-    if agent.algo != "robust":
-        raise SystemExit("error: the run is not a robust DDQN")
+    agent, world, config = load_run(args, robust=True)
     ev = config["scenario"]["evaluation"]
     starts = evaluation_starts(world, ev["episodes"], ev["seed"])
     solvable = oracle_steps(world, starts) >= 0

@@ -12,18 +12,19 @@ unsolvable share, and a trained run's own greedy policy on the same starts.
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from uavtl_cli.evaluation.rollout import rollout
 from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.policies.yardsticks import GreedyPolicy
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.world import sample_starts
-from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import load_run, run_parser  # noqa: E402
 
 
 def training_starts(world, seed: int, episodes: int) -> np.ndarray:
@@ -33,16 +34,10 @@ def training_starts(world, seed: int, episodes: int) -> np.ndarray:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
-    ap.add_argument("--run", required=True)
+    ap = run_parser(__doc__)
     ap.add_argument("--block", type=int, default=250)
-    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    agent, world, config = load_trained(
-        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
-    )
+    agent, world, config = load_run(args)
     tcfg = config["training"]
     starts = training_starts(world, tcfg["seed"], tcfg["episodes"])
     best = oracle_steps(world, starts)
