@@ -1,18 +1,14 @@
-"""HDF5 city-map cache (spec 5): layout, round trip, reuse, staleness, damage, atomicity.
+"""HDF5 city-map cache (spec 5): layout, round trip, reuse, staleness, damage.
 
-The cities here are tiny (200 m x 200 m, 20 x 20 cells, one site, 200 samples) so that the whole
-module runs in seconds; the SIGKILL/SIGINT tests start a real ``uavtl build-city`` subprocess.
+Atomic writes and real SIGKILL/SIGINT interruptions of ``uavtl build-city`` are in
+test_cache_interrupts.py; the tiny city and the helpers are in cache_helpers.py, its fixtures
+in conftest.py.
 """
 
 from __future__ import annotations
 
 import datetime as dt
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -22,7 +18,15 @@ import pytest
 import yaml
 
 import uavtl_cli
-from tests.cli_helpers import URBAN_SITES
+from tests.cache_helpers import (
+    SMALL,
+    SMALL_YAML,
+    SPEC_BAND_ATTRS,
+    SPEC_GRID_ATTRS,
+    SPEC_ROOT_ATTRS,
+    assert_same_maps,
+    temporaries,
+)
 from uavtl_cli.config.scenario import config_hash, load_scenario, resolve, with_overrides
 from uavtl_cli.config.schema import SCHEMA
 from uavtl_cli.errors import BadInputError, CacheError, UavtlError
@@ -33,132 +37,8 @@ from uavtl_cli.maps.cache import (
     default_map_path,
     ensure_city_map,
     read_city_map,
-    remove_stale_temporaries,
     write_city_map,
 )
-
-
-def _mission_fit(area: float) -> dict:
-    """A mission goal inside the area, where the schema has one (its default lies at 700-800 m)."""
-    return (
-        {"mission.goal_m": [0.7 * area, 0.8 * area]}
-        if "goal_m" in SCHEMA.get("mission", {})
-        else {}
-    )
-
-
-SMALL = {
-    "area_m": 200.0,
-    "map.samples": 200,
-    "sites.positions_m": [[100.0, 100.0]],
-    **_mission_fit(200.0),
-}
-SPEC_ROOT_ATTRS = (
-    "format",
-    "format_version",
-    "uavtl_version",
-    "config_sha256",
-    "scenario_yaml",
-    "env",
-    "seed",
-    "created_utc",
-)
-SPEC_GRID_ATTRS = ("cell_size_m", "nx", "ny", "altitude_m", "area_m")
-SPEC_BAND_ATTRS = (
-    "frequency_hz",
-    "bandwidth_hz",
-    "tx_power_dbm",
-    "noise_dbm",
-    "sinr_threshold_db",
-    "outage_threshold",
-    "samples",
-    "path_loss",
-    "fading",
-    "array",
-    "tilt_deg",
-    "association",
-)
-ARRAYS = ("outage_probability", "failure", "mean_sinr_db", "los", "samples_used")
-
-
-def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True, sites=None) -> str:
-    """A scenario file for the CLI subprocesses (keys as in scenarios/urban.yaml)."""
-    data = {
-        "name": name,
-        "description": "test city",
-        "seed": 0,
-        "area_m": area,
-        "altitude_m": 100,
-        "cell_size_m": 10,
-        "city": {"alpha": 0.3, "beta": 500, "gamma_m": 15, "height_cap_m": 90},
-        "sites": {"height_m": 25, "positions_m": sites or [[area / 2, area / 2]]},
-        "map": {"samples": samples, "adaptive": adaptive},
-    }
-    for dotted, value in _mission_fit(area).items():
-        section, key = dotted.split(".")
-        data.setdefault(section, {})[key] = value
-    return yaml.safe_dump(data, sort_keys=False)
-
-
-SMALL_YAML = scenario_yaml("small", 200, 200)  # the same map config as SMALL
-# The shipped urban layout (7 sites), J = 2000 without adaptive stopping: about 15 s on 2 cores
-# (a few on a big machine) in ~20 kernel calls of under a second each, so a SIGINT is answered
-# quickly. Always killed long before it finishes.
-SLOW_YAML = scenario_yaml("slow", 1000, 2000, adaptive=False, sites=URBAN_SITES)
-
-
-# ----------------------------------------------------------------------------- fixtures / helpers
-
-
-@pytest.fixture(scope="module")
-def small_cfg() -> dict:
-    # Independent of the shipped urban.yaml (whose deployment is tuned per spec 8).
-    return with_overrides(resolve(yaml.safe_load(SMALL_YAML), "small.yaml"), {"name": "urban"})
-
-
-@pytest.fixture(scope="module")
-def small_city(small_cfg):
-    """Both bands of the small city, built once per module (do not mutate)."""
-    return build_city_map(small_cfg, BANDS)
-
-
-@pytest.fixture
-def map_file(tmp_path, small_city) -> Path:
-    return write_city_map(small_city, tmp_path / "maps" / "city.h5")
-
-
-def _temporaries(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if ".tmp-" in p.name)
-
-
-def _assert_same_maps(a, b) -> None:
-    np.testing.assert_array_equal(a.buildings, b.buildings)
-    np.testing.assert_array_equal(a.base_stations, b.base_stations)
-    np.testing.assert_array_equal(a.no_fly, b.no_fly)
-    assert sorted(a.bands) == sorted(b.bands)
-    for name in a.bands:
-        for ds in ARRAYS:
-            x, y = getattr(a.bands[name], ds), getattr(b.bands[name], ds)
-            assert x.dtype == y.dtype, (name, ds)
-            np.testing.assert_array_equal(x, y, err_msg=f"{name}/{ds}")
-
-
-def _env(tmp_path: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "UAVTL_DEBUG"}
-    env.update(UAVTL_WORKDIR=str(tmp_path / "work"), UAVTL_NO_PROGRESS="1", COLUMNS="200")
-    return env
-
-
-def _wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        if proc is not None and proc.poll() is not None:
-            return bool(predicate())
-        time.sleep(0.01)
-    return False
-
 
 # ----------------------------------------------------------------------------- layout, round trip
 
@@ -167,13 +47,13 @@ def test_round_trip_identical(map_file, small_city, small_cfg):
     back = read_city_map(map_file, small_cfg, bands=list(BANDS))
     assert back.cfg == small_cfg
     assert back.config_sha256 == small_city.config_sha256 == config_hash(small_cfg)
-    _assert_same_maps(back, small_city)
+    assert_same_maps(back, small_city)
     for name in BANDS:
         assert back.bands[name].attrs == small_city.bands[name].attrs
         assert back.bands[name].build_s == pytest.approx(small_city.bands[name].build_s)
     # without cfg/bands the file is read as it is
     again = read_city_map(map_file)
-    _assert_same_maps(again, small_city)
+    assert_same_maps(again, small_city)
 
 
 def test_file_layout_with_raw_h5py(map_file, small_city, small_cfg):
@@ -273,7 +153,7 @@ def test_reuse_does_not_rewrite(map_file, small_city, small_cfg):
     time.sleep(0.02)
     city, status = ensure_city_map(small_cfg, map_file, ["sub6", "mmwave"])
     assert status == "reused"
-    _assert_same_maps(city, small_city)
+    assert_same_maps(city, small_city)
     after = map_file.stat()
     assert (after.st_ino, after.st_mtime_ns, after.st_size) == (
         before.st_ino,
@@ -290,9 +170,9 @@ def test_force_rebuilds(map_file, small_city, small_cfg):
     city, status = ensure_city_map(small_cfg, map_file, list(BANDS), force=True)
     assert status == "rebuilt (forced)"
     assert map_file.stat().st_ino != ino  # a new file moved into place
-    _assert_same_maps(city, small_city)  # the build is deterministic
-    _assert_same_maps(read_city_map(map_file, small_cfg), small_city)
-    assert _temporaries(map_file.parent) == []
+    assert_same_maps(city, small_city)  # the build is deterministic
+    assert_same_maps(read_city_map(map_file, small_cfg), small_city)
+    assert temporaries(map_file.parent) == []
 
 
 def test_fresh_path_is_built(tmp_path, small_cfg, small_city):
@@ -408,7 +288,7 @@ def test_missing_band_rebuilt_with_union(tmp_path, small_cfg, small_city):
     assert sorted(city.bands) == sorted(BANDS)
     stored = read_city_map(path, small_cfg, bands=list(BANDS))
     assert sorted(stored.bands) == sorted(BANDS)
-    _assert_same_maps(stored, small_city)
+    assert_same_maps(stored, small_city)
     assert ensure_city_map(small_cfg, path, ["sub6"])[1] == "reused"
 
 
@@ -508,9 +388,9 @@ def test_damaged_file_detected_and_rebuilt(kind, map_file, small_cfg, small_city
 
     city, status = ensure_city_map(small_cfg, map_file, list(BANDS))
     assert status.startswith("rebuilt ("), status
-    _assert_same_maps(city, small_city)
-    _assert_same_maps(read_city_map(map_file, small_cfg), small_city)
-    assert _temporaries(map_file.parent) == []
+    assert_same_maps(city, small_city)
+    assert_same_maps(read_city_map(map_file, small_cfg), small_city)
+    assert temporaries(map_file.parent) == []
 
 
 def test_corrupt_scenario_yaml_is_a_cache_error(map_file, small_cfg):
@@ -523,292 +403,6 @@ def test_corrupt_scenario_yaml_is_a_cache_error(map_file, small_cfg):
 def test_missing_file_is_a_cache_error(tmp_path):
     with pytest.raises(CacheError, match="no such map file"):
         read_city_map(tmp_path / "absent.h5")
-
-
-# ----------------------------------------------------------------------------- atomicity
-
-
-class _Boom(KeyboardInterrupt):
-    pass
-
-
-@pytest.mark.parametrize("target", ["create_group", "create_dataset", "replace"])
-def test_failed_write_keeps_old_file(target, map_file, small_cfg, monkeypatch):
-    """A write that fails midway (after the temporary exists) leaves the old file untouched."""
-    old = map_file.read_bytes()
-    folder = map_file.parent
-    seen_tmp: list[list[Path]] = []
-    cfg2 = with_overrides(small_cfg, {"map.samples": 100})
-    new_city = build_city_map(cfg2, BANDS)
-
-    if target == "replace":
-
-        def boom(*args, **kwargs):
-            seen_tmp.append(_temporaries(folder))
-            raise OSError(28, "No space left on device")
-
-        monkeypatch.setattr(os, "replace", boom)
-        expected = OSError
-    else:
-        original = getattr(h5py.Group, target)
-        calls = [0]
-
-        def boom(self, *args, **kwargs):
-            calls[0] += 1
-            if calls[0] == 2:  # one group/dataset written, then "Ctrl-C"
-                seen_tmp.append(_temporaries(folder))
-                raise _Boom()
-            return original(self, *args, **kwargs)
-
-        monkeypatch.setattr(h5py.Group, target, boom)
-        expected = _Boom
-
-    with pytest.raises(expected):
-        write_city_map(new_city, map_file)
-    monkeypatch.undo()
-    assert seen_tmp and len(seen_tmp[0]) == 1, "the failure did not happen mid-write"
-    assert seen_tmp[0][0].name.startswith(f".{map_file.name}.tmp-")
-    assert map_file.read_bytes() == old
-    assert _temporaries(folder) == []
-    assert read_city_map(map_file, small_cfg).config_sha256 == config_hash(small_cfg)
-
-
-def test_failed_first_write_leaves_nothing(tmp_path, small_city, monkeypatch):
-    path = tmp_path / "fresh.h5"
-    original = h5py.Group.create_dataset
-
-    def boom(self, name, *args, **kwargs):
-        if "mmwave" in self.name:
-            raise _Boom()
-        return original(self, name, *args, **kwargs)
-
-    monkeypatch.setattr(h5py.Group, "create_dataset", boom)
-    with pytest.raises(_Boom):
-        write_city_map(small_city, path)
-    assert list(tmp_path.iterdir()) == []
-
-
-def test_unwritable_folder_is_cache_error(tmp_path, small_city):
-    blocker = tmp_path / "file"
-    blocker.write_text("x")
-    with pytest.raises(CacheError):
-        write_city_map(small_city, blocker / "city.h5")
-
-
-def _dead_pid() -> int:
-    proc = subprocess.Popen([sys.executable, "-c", "pass"])
-    proc.wait()
-    return proc.pid
-
-
-def test_remove_stale_temporaries(tmp_path):
-    path = tmp_path / "city.h5"
-    path.write_bytes(b"final")
-    dead = _dead_pid()
-    sleeper = subprocess.Popen(["sleep", "30"])
-    try:
-        stale = tmp_path / f".city.h5.tmp-{dead}"
-        alive = tmp_path / f".city.h5.tmp-{sleeper.pid}"
-        mine = tmp_path / f".city.h5.tmp-{os.getpid()}"
-        odd = tmp_path / ".city.h5.tmp-notapid"
-        other_map = tmp_path / f".other.h5.tmp-{dead}"
-        for p in (stale, alive, mine, odd, other_map):
-            p.write_bytes(b"partial")
-        remove_stale_temporaries(path)
-        assert not stale.exists()
-        assert alive.exists() and mine.exists() and odd.exists() and other_map.exists()
-        assert path.read_bytes() == b"final"
-        remove_stale_temporaries(tmp_path / "nofolder" / "city.h5")  # no error
-    finally:
-        sleeper.kill()
-        sleeper.wait()
-
-
-def test_ensure_removes_stale_temporaries(map_file, small_cfg):
-    stale = map_file.parent / f".{map_file.name}.tmp-{_dead_pid()}"
-    stale.write_bytes(b"partial")
-    assert ensure_city_map(small_cfg, map_file, list(BANDS))[1] == "reused"
-    assert not stale.exists()
-
-
-# ----------------------------------------------------------------------------- real interruptions
-
-# Runs `uavtl build-city ...` in a subprocess with an optional hook: "slow-write" slows every HDF5
-# dataset write so that a signal can land while the temporary file is half written (a small city
-# writes in milliseconds); "mark-kernel" touches a marker file when a Monte Carlo kernel call
-# starts.
-HOOKED_CLI = textwrap.dedent("""\
-    import os, pathlib, sys, time
-    hook = os.environ.get("UAVTL_TEST_HOOK", "")
-    marker = pathlib.Path(os.environ.get("UAVTL_TEST_MARKER", os.devnull))
-    if hook == "slow-write":
-        import h5py
-        _create = h5py.Group.create_dataset
-        def _slow(self, *args, **kwargs):
-            time.sleep(0.15)
-            return _create(self, *args, **kwargs)
-        h5py.Group.create_dataset = _slow
-    elif hook == "mark-kernel":  # from the 2nd call on: the kernel is compiled by then
-        import uavtl_cli.maps.kernel as kernel
-        _kernel, _calls = kernel.outage_kernel, []
-        def _marked(*args, **kwargs):
-            if _calls:
-                marker.touch()
-            _calls.append(1)
-            return _kernel(*args, **kwargs)
-        kernel.outage_kernel = _marked
-    from uavtl_cli.cli.main import main
-    sys.argv = ["uavtl", *sys.argv[1:]]
-    main()
-    """)
-
-
-@pytest.fixture
-def existing(tmp_path, small_city):
-    """A valid map at the output path, and its bytes."""
-    out = tmp_path / "out" / "city.h5"
-    write_city_map(small_city, out)
-    return out, out.read_bytes()
-
-
-def _start(tmp_path: Path, scenario: str, out: Path, hook: str | None = None) -> subprocess.Popen:
-    yml = tmp_path / "scenario.yaml"
-    yml.write_text(scenario)
-    env = _env(tmp_path)
-    if hook:
-        script = tmp_path / "hooked_cli.py"
-        script.write_text(HOOKED_CLI)
-        head = [sys.executable, str(script)]
-        env.update(UAVTL_TEST_HOOK=hook, UAVTL_TEST_MARKER=str(tmp_path / "marker"))
-    else:
-        head = [sys.executable, "-m", "uavtl_cli"]
-    cmd = [*head, "build-city", "--scenario", str(yml), "--out", str(out), "--force", "--quiet"]
-    return subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path
-    )
-
-
-def _signal_and_wait(proc: subprocess.Popen, sig: int, ready, timeout: float) -> str:
-    """Wait until ``ready()`` (or ``timeout``), send ``sig`` to the live build, return stderr."""
-    try:
-        _wait_for(ready, timeout, proc)
-        assert proc.poll() is None, "the build finished before the signal; enlarge the city"
-        proc.send_signal(sig)
-        return proc.communicate(timeout=60)[1]
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-
-
-def _check_old_file(out: Path, old: bytes, small_cfg) -> None:
-    assert out.read_bytes() == old
-    assert read_city_map(out, small_cfg).config_sha256 == config_hash(small_cfg)
-
-
-def test_sigkill_during_build_keeps_old_file(tmp_path, existing, small_cfg):
-    """A real `uavtl build-city --force` of a slow city, killed after ~1.5 s."""
-    out, old = existing
-    proc = _start(tmp_path, SLOW_YAML, out)
-    _signal_and_wait(proc, signal.SIGKILL, lambda: bool(_temporaries(out.parent)), 1.5)
-    assert proc.returncode == -signal.SIGKILL
-    _check_old_file(out, old, small_cfg)
-    remove_stale_temporaries(out)
-    assert _temporaries(out.parent) == []
-    _check_old_file(out, old, small_cfg)
-
-
-def test_sigkill_during_write_keeps_old_file(tmp_path, existing, small_cfg):
-    out, old = existing
-    proc = _start(tmp_path, SMALL_YAML, out, hook="slow-write")
-
-    def half_written() -> bool:
-        return bool(_temporaries(out.parent)) and time.sleep(0.4) is None
-
-    _signal_and_wait(proc, signal.SIGKILL, half_written, 60)
-    assert proc.returncode == -signal.SIGKILL
-    _check_old_file(out, old, small_cfg)
-    # the killed build's temporary is left behind; its pid is gone, so it is stale
-    assert [p.name for p in _temporaries(out.parent)] == [f".{out.name}.tmp-{proc.pid}"]
-    remove_stale_temporaries(out)
-    assert _temporaries(out.parent) == []
-    _check_old_file(out, old, small_cfg)
-
-
-def test_sigint_during_write_is_one_line_error(tmp_path, existing, small_cfg):
-    out, old = existing
-    proc = _start(tmp_path, SMALL_YAML, out, hook="slow-write")
-
-    def half_written() -> bool:
-        return bool(_temporaries(out.parent)) and time.sleep(0.4) is None
-
-    stderr = _signal_and_wait(proc, signal.SIGINT, half_written, 60)
-    assert proc.returncode == 130
-    # click prints an empty line to stderr before its Abort (see test_cli.py); ignore it here
-    assert [ln for ln in stderr.splitlines() if ln.strip()] == ["error: interrupted"], stderr
-    assert "Traceback" not in stderr
-    assert _temporaries(out.parent) == []
-    _check_old_file(out, old, small_cfg)
-
-
-def test_sigint_during_build_keeps_old_file(tmp_path, existing, small_cfg):
-    """A real `uavtl build-city --force`, SIGINT after ~1.5 s: however the process ends, the old
-    file is intact and no temporary remains (the exact message is checked below)."""
-    out, old = existing
-    proc = _start(tmp_path, SLOW_YAML, out)
-    stderr = _signal_and_wait(proc, signal.SIGINT, lambda: bool(_temporaries(out.parent)), 1.5)
-    assert proc.returncode != 0
-    assert "Traceback" not in stderr
-    assert _temporaries(out.parent) == []
-    _check_old_file(out, old, small_cfg)
-
-
-def test_sigint_during_kernel_is_one_line_error(tmp_path, existing, small_cfg):
-    out, old = existing
-    marker = tmp_path / "marker"
-    proc = _start(tmp_path, SLOW_YAML, out, hook="mark-kernel")
-
-    def in_kernel() -> bool:
-        return marker.exists() and time.sleep(0.3) is None
-
-    stderr = _signal_and_wait(proc, signal.SIGINT, in_kernel, 60)
-    _check_old_file(out, old, small_cfg)
-    assert _temporaries(out.parent) == []
-    lines = [ln for ln in stderr.splitlines() if ln.strip()]  # the blank line: see test_cli.py
-    assert (proc.returncode, lines) == (130, ["error: interrupted"]), stderr
-
-
-def test_killed_build_then_normal_build_succeeds(tmp_path, existing, small_cfg):
-    """After a SIGKILL mid-write, the next build removes the stale temporary and reuses the file."""
-    out, old = existing
-    proc = _start(tmp_path, SMALL_YAML, out, hook="slow-write")
-    _signal_and_wait(proc, signal.SIGKILL, lambda: bool(_temporaries(out.parent)), 60)
-    assert len(_temporaries(out.parent)) == 1
-    res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "uavtl_cli",
-            "build-city",
-            "--scenario",
-            str(tmp_path / "scenario.yaml"),
-            "--out",
-            str(out),
-            "--quiet",
-        ],
-        capture_output=True,
-        text=True,
-        env=_env(tmp_path),
-        cwd=tmp_path,
-        timeout=120,
-    )
-    assert res.returncode == 0, res.stderr
-    # SMALL_YAML has the map config of small_cfg (only name/description differ): the old file,
-    # untouched by the killed build, is reused and the dead build's temporary is removed.
-    assert "reused" in res.stdout, res.stdout
-    assert _temporaries(out.parent) == []
-    assert out.read_bytes() == old
-    read_city_map(out, load_scenario(path=tmp_path / "scenario.yaml"), bands=list(BANDS))
 
 
 def test_yaml_scenario_matches_small_cfg(tmp_path, small_cfg):
