@@ -9,9 +9,11 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
+from uavtl_cli.plotting.save import save_figure
 from uavtl_cli.report.collect import RunInfo
 
 ALGO_COLORS = {"robust": "tab:blue", "dueling": "tab:orange"}
@@ -93,6 +95,37 @@ def band_plot(ax, curves, label: str, color: str, linestyle: str = "-") -> None:
         return
     ax.plot(x, mean, color=color, lw=1.6, ls=linestyle, label=label)
     ax.fill_between(x, mean - sd, mean + sd, color=color, alpha=0.18, lw=0)
+
+
+def algo_bands(
+    ax,
+    runs: list[RunInfo],
+    curve_of: Callable[[RunInfo], tuple[np.ndarray, np.ndarray]],
+    label_of: Callable[[str, int], str] | None = None,
+    linestyle: str = "-",
+) -> None:
+    """One band per algorithm of ``runs``: the mean and 1-SD band of ``curve_of`` over its seeds."""
+    for algo in algos_of(runs):
+        group = [r for r in runs if r.algo == algo]
+        label = (label_of or series_label)(algo, len(group))
+        band_plot(ax, [curve_of(r) for r in group], label, color_of(algo), linestyle)
+
+
+def finish_panel(ax, title: str, xlabel: str, unit_range: bool = False) -> None:
+    """Title, x label, grid and legend of one panel; ``unit_range``: y from 0 to 1 (rates)."""
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    if unit_range:
+        ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8, framealpha=0.85)
+
+
+def finish_figure(fig, axes: list, ylabel: str, title: str, out: Path) -> Path:
+    """The shared y label and the title of a panel grid, then the PNG (atomic)."""
+    axes[0].set_ylabel(ylabel)
+    fig.suptitle(title, fontsize=11)
+    return save_figure(fig, out)
 
 
 def default_teachers(runs: list[RunInfo], d_th_of: Callable[[str], int]) -> list[RunInfo]:

@@ -12,16 +12,16 @@ from uavtl_cli.report.collect import RunInfo, Skip, mean_sd
 from uavtl_cli.report.figures.common import (
     ALGO_COLORS,
     SMOOTH_EPISODES,
-    algos_of,
-    band_plot,
+    algo_bands,
     color_of,
     default_teachers,
     envs_of,
     eval_curve,
+    finish_figure,
+    finish_panel,
     moving_average,
     panels,
     pyplot,
-    series_label,
 )
 
 
@@ -34,25 +34,18 @@ def fig_success_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str], 
     fig, axes = panels(len(envs))
     for ax, env in zip(axes, envs, strict=True):
         mine = [r for r in teachers if r.env == env]
-        for algo in algos_of(mine):
-            group = [r for r in mine if r.algo == algo]
-            band_plot(
-                ax, [eval_curve(r) for r in group], series_label(algo, len(group)), color_of(algo)
-            )
+        algo_bands(ax, mine, eval_curve)
         oracle = [v for r in mine for v in r.evals.get("oracle_success_rate", [])]
         if oracle and np.isfinite(np.nanmean(oracle)):
             ax.axhline(np.nanmean(oracle), color="0.3", ls=":", lw=1.2, label="oracle")
-        ax.set_title(f"{env} / sub6, d_th = {d_th_of(env)}")
-        ax.set_xlabel("training episode")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    axes[0].set_ylabel("success rate (greedy evaluation)")
-    fig.suptitle(
+        finish_panel(ax, f"{env} / sub6, d_th = {d_th_of(env)}", "training episode", True)
+    return finish_figure(
+        fig,
+        axes,
+        "success rate (greedy evaluation)",
         "Teacher training at sub6: robust vs Dueling DDQN\n(mean and 1-SD band over seeds)",
-        fontsize=11,
+        out,
     )
-    return save_figure(fig, out)
 
 
 def failure_bars(
@@ -139,19 +132,19 @@ def fig_return_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str], i
     fig, axes = panels(len(envs))
     for ax, env in zip(axes, envs, strict=True):
         mine = [r for r in teachers if r.env == env]
-        for algo in algos_of(mine):
-            group = [r for r in mine if r.algo == algo]
-            curves = [(r.episodes["episode"], moving_average(r.episodes["return"])) for r in group]
-            band_plot(ax, curves, series_label(algo, len(group)), color_of(algo))
-        ax.set_title(f"{env} / sub6, d_th = {d_th_of(env)}")
-        ax.set_xlabel("training episode")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    axes[0].set_ylabel(f"return ({SMOOTH_EPISODES}-episode moving average)")
-    fig.suptitle(
-        "Cumulative reward during training at sub6\n(mean and 1-SD band over seeds)", fontsize=11
+        algo_bands(ax, mine, smoothed_return)
+        finish_panel(ax, f"{env} / sub6, d_th = {d_th_of(env)}", "training episode")
+    return finish_figure(
+        fig,
+        axes,
+        f"return ({SMOOTH_EPISODES}-episode moving average)",
+        "Cumulative reward during training at sub6\n(mean and 1-SD band over seeds)",
+        out,
     )
-    return save_figure(fig, out)
+
+
+def smoothed_return(r: RunInfo) -> tuple[np.ndarray, np.ndarray]:
+    return r.episodes["episode"], moving_average(r.episodes["return"])
 
 
 def fig_dth_effect(runs: list[RunInfo], out: Path) -> Path:

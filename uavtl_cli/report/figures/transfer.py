@@ -5,16 +5,17 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from uavtl_cli.plotting.save import save_figure
 from uavtl_cli.report.collect import FULL, RunInfo, Skip
 from uavtl_cli.report.figures.common import (
     ALGO_COLORS,
     TEACHER_COLORS,
-    algos_of,
+    algo_bands,
     band_plot,
     color_of,
     envs_of,
     eval_curve,
+    finish_figure,
+    finish_panel,
     panels,
 )
 
@@ -55,23 +56,14 @@ def fig_transfer_curves(runs: list[RunInfo], out: Path, d_th_of: Callable[[str],
                 color_of(teacher_algo, TEACHER_COLORS),
             )
         base = [r for r in scratch if r.env == env]
-        for algo in algos_of(base):
-            group = [r for r in base if r.algo == algo]
-            band_plot(
-                ax,
-                [eval_curve(r) for r in group],
-                f"scratch {algo} (n={len(group)})",
-                color_of(algo),
-                linestyle="--",
-            )
-        ax.set_title(f"{env} / mmwave, d_th = {d_th_of(env)}")
-        ax.set_xlabel("training episode at mmwave")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8, framealpha=0.85)
-    axes[0].set_ylabel("success rate (greedy evaluation)")
-    fig.suptitle(
+        algo_bands(ax, base, eval_curve, lambda a, n: f"scratch {a} (n={n})", linestyle="--")
+        finish_panel(
+            ax, f"{env} / mmwave, d_th = {d_th_of(env)}", "training episode at mmwave", True
+        )
+    return finish_figure(
+        fig,
+        axes,
+        "success rate (greedy evaluation)",
         "Transfer learning to mmWave vs training from scratch\n(mean and 1-SD band over seeds)",
-        fontsize=11,
+        out,
     )
-    return save_figure(fig, out)
