@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from uavtl_cli.maps.builder import CityMap
+from uavtl_cli.plotting.map_axes import frame_map
 from uavtl_cli.plotting.save import save_figure
 
 
@@ -72,9 +73,5 @@ def plot_city_map(city: CityMap, path: str | Path) -> Path:
         freq = bm.attrs.get("frequency_hz", 0.0) / 1e9
         ax.set_title(f"{name} ({freq:g} GHz): failure share {bm.failure.mean():.1%}")
     for ax in axes:
-        ax.set_xlim(0, area)
-        ax.set_ylim(0, area)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        frame_map(ax, area)
     return save_figure(fig, path)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavtl_cli.plotting.map_axes import frame_map
 from uavtl_cli.plotting.save import save_figure
 
 
@@ -59,10 +60,6 @@ def plot_paths_png(
         f"{world.env} / {world.band}: {title}, {n_ok}/{traj.shape[1]} successful "
         f"(d_th = {world.failure_budget})"
     )
-    ax.set_xlim(0, area)
-    ax.set_ylim(0, area)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    frame_map(ax, area)
     ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
     return save_figure(fig, path)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uavtl_cli.plotting.map_axes import frame_map
 from uavtl_cli.plotting.save import save_figure
 
 
@@ -87,11 +88,7 @@ def plot_radio_paths(city, panels: list[tuple], path: Path) -> Path:
             f"{n_ok}/{traj.shape[1]} missions successful, d_th = {world.failure_budget}",
             fontsize=10,
         )
-        ax.set_xlim(0, area)
-        ax.set_ylim(0, area)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        frame_map(ax, area)
         ax.legend(loc="lower left", fontsize=7, framealpha=0.85)
     fig.suptitle(
         f"{city.cfg['name']}: radio maps and returned paths (failure cell: outage probability "
