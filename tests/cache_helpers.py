@@ -7,7 +7,6 @@ conftest.py.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import time
 from pathlib import Path
@@ -15,24 +14,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from tests.cli_helpers import URBAN_SITES
-from uavtl_cli.config.schema import SCHEMA
-
-
-def _mission_fit(area: float) -> dict:
-    """A mission goal inside the area, where the schema has one (its default lies at 700-800 m)."""
-    return (
-        {"mission.goal_m": [0.7 * area, 0.8 * area]}
-        if "goal_m" in SCHEMA.get("mission", {})
-        else {}
-    )
-
+from tests.cli_helpers import URBAN_SITES, mission_fit
 
 SMALL = {
     "area_m": 200.0,
     "map.samples": 200,
     "sites.positions_m": [[100.0, 100.0]],
-    **_mission_fit(200.0),
+    **{f"mission.{k}": v for k, v in mission_fit(200.0).get("mission", {}).items()},
 }
 SPEC_ROOT_ATTRS = (
     "format",
@@ -75,9 +63,7 @@ def scenario_yaml(name: str, area: float, samples: int, adaptive: bool = True, s
         "sites": {"height_m": 25, "positions_m": sites or [[area / 2, area / 2]]},
         "map": {"samples": samples, "adaptive": adaptive},
     }
-    for dotted, value in _mission_fit(area).items():
-        section, key = dotted.split(".")
-        data.setdefault(section, {})[key] = value
+    data.update(mission_fit(area))
     return yaml.safe_dump(data, sort_keys=False)
 
 
@@ -102,12 +88,6 @@ def assert_same_maps(a, b) -> None:
             x, y = getattr(a.bands[name], ds), getattr(b.bands[name], ds)
             assert x.dtype == y.dtype, (name, ds)
             np.testing.assert_array_equal(x, y, err_msg=f"{name}/{ds}")
-
-
-def subprocess_env(tmp_path: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "UAVTL_DEBUG"}
-    env.update(UAVTL_WORKDIR=str(tmp_path / "work"), UAVTL_NO_PROGRESS="1", COLUMNS="200")
-    return env
 
 
 def wait_for(predicate, timeout: float, proc: subprocess.Popen | None = None) -> bool:

@@ -20,10 +20,10 @@ import pytest
 from tests.cache_helpers import (
     SLOW_YAML,
     SMALL_YAML,
-    subprocess_env,
     temporaries,
     wait_for,
 )
+from tests.cli_helpers import cli_env
 from uavtl_cli.config.scenario import config_hash, load_scenario, with_overrides
 from uavtl_cli.errors import CacheError
 from uavtl_cli.maps.builder import BANDS, build_city_map
@@ -183,7 +183,7 @@ def existing(tmp_path, small_city):
 def _start(tmp_path: Path, scenario: str, out: Path, hook: str | None = None) -> subprocess.Popen:
     yml = tmp_path / "scenario.yaml"
     yml.write_text(scenario)
-    env = subprocess_env(tmp_path)
+    env = cli_env(tmp_path / "work")
     if hook:
         script = tmp_path / "hooked_cli.py"
         script.write_text(HOOKED_CLI)
@@ -307,7 +307,7 @@ def test_killed_build_then_normal_build_succeeds(tmp_path, existing, small_cfg):
         ],
         capture_output=True,
         text=True,
-        env=subprocess_env(tmp_path),
+        env=cli_env(tmp_path / "work"),
         cwd=tmp_path,
         timeout=120,
     )
