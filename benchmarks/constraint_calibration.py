@@ -43,7 +43,8 @@ def rollout_failures(agent, world, starts, gamma_d: float, sample: bool, rng) ->
     t = 0
     while not batch.done.all():
         with torch.no_grad():
-            p = agent.policy.probs(torch.as_tensor(obs, dtype=torch.float32)).double().numpy()
+            x = torch.as_tensor(agent.features(obs, batch.steps), dtype=torch.float32)
+            p = agent.policy.probs(x).double().numpy()
         if sample:
             u = rng.random((len(p), 1))
             action = np.minimum((u > p.cumsum(1)).sum(1), p.shape[1] - 1)
@@ -72,7 +73,7 @@ def dissect_timeouts(agent, world, starts, eps: np.ndarray) -> dict:
     infeasible = np.zeros(len(starts))
     recent = [batch.positions().copy()]
     while not batch.done.all():
-        o = torch.as_tensor(obs, dtype=torch.float32)
+        o = torch.as_tensor(agent.features(obs, batch.steps), dtype=torch.float32)
         with torch.no_grad():
             pi_b = agent.policy_target.probs(o).double()
             _, feasible = solve_safe_policy(
@@ -105,7 +106,7 @@ def main() -> None:
     rng = rng_for(args.seed, "calibration")
     starts = sample_starts(world, args.starts, rng)
     gamma_d = agent.constraint_discount()
-    d0_t = agent.baseline_failures(agent.tensor(starts / world.area_m))
+    d0_t = agent.baseline_failures(agent.tensor(agent.features(starts / world.area_m, 0)))
     eps, d0 = agent.start_eps(d0_t).numpy(), d0_t.numpy()
     budget = agent.cfg["robust"]["budget_scale"] * world.failure_budget
     print(

@@ -40,12 +40,12 @@ class SafePolicyGreedy(Policy):
 
     def reset(self, world, starts: np.ndarray, rng: np.random.Generator) -> None:
         a = self.agent
-        d0 = a.baseline_failures(a.tensor(starts / world.area_m))
+        d0 = a.baseline_failures(a.tensor(a.features(starts / world.area_m, 0)))
         self.eps = a.start_eps(d0, self.budget_scale)
 
     def act(self, obs: np.ndarray, batch) -> np.ndarray:
         a = self.agent
-        o = a.tensor(obs)
+        o = a.tensor(a.features(obs, batch.steps))
         with torch.no_grad():
             pi, _ = solve_safe_policy(
                 a.cost_q(o).double(),

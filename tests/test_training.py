@@ -56,18 +56,19 @@ def world():
     return world_from_city(build_city_map(cfg), "sub6"), cfg
 
 
-def _cfg(algo):
-    return resolve_training({**SMALL, "algo": algo})
+def _cfg(algo, observe_time=False):
+    return resolve_training({**SMALL, "algo": algo, "observe_time": observe_time})
 
 
-def _train(root: Path, world, algo, stop_after=None):
+def _train(root: Path, world, algo, stop_after=None, observe_time=False):
     w, scenario = world
     run = RunDir(root)
+    tcfg = _cfg(algo, observe_time)
     if not run.config.exists():
         write_run_files(
-            run, {"scenario": scenario, "training": _cfg(algo), "band": "sub6", "env": "tiny"}, "x"
+            run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "tiny"}, "x"
         )
-    return Trainer(run, _cfg(algo), w, scenario["evaluation"]).train(stop_after=stop_after)
+    return Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=stop_after)
 
 
 def _logs(run: Path) -> list[dict]:
@@ -80,14 +81,16 @@ def _evals(run: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
 
-@pytest.mark.parametrize("algo", ["robust", "dueling"])
-def test_resume_matches_uninterrupted_run(tmp_path, world, algo):
-    full = _train(tmp_path / "full", world, algo)
+@pytest.mark.parametrize(
+    ("algo", "observe_time"), [("robust", False), ("dueling", False), ("robust", True)]
+)
+def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time):
+    full = _train(tmp_path / "full", world, algo, observe_time=observe_time)
     # "killed" after 12 episodes: the last checkpoint is at 10, episodes 10-11 are logged twice
     # unless the resume cuts them back
-    assert _train(tmp_path / "cut", world, algo, stop_after=12) is None
+    assert _train(tmp_path / "cut", world, algo, stop_after=12, observe_time=observe_time) is None
     assert len(_logs(tmp_path / "cut")) == 12
-    resumed = _train(tmp_path / "cut", world, algo)
+    resumed = _train(tmp_path / "cut", world, algo, observe_time=observe_time)
     assert _logs(tmp_path / "cut") == _logs(tmp_path / "full")
     assert [r["episode"] for r in _logs(tmp_path / "full")] == [str(i) for i in range(14)]
     assert _evals(tmp_path / "cut") == _evals(tmp_path / "full")

@@ -1,7 +1,8 @@
 """What both agents share: seeding, the replay, schedules, acting as a Policy, checkpoint state.
 
-An agent sees observations (normalised positions), the per-step cost c, constraint cost d and
-reward, and the step index; never the maps. The training loop (``training/loop.py``) drives it
+An agent sees observations (normalised positions; with ``observe_time`` also its own clock
+t / N_max, see ``features``), the per-step cost c, constraint cost d and reward, and the step
+index; never the maps. The training loop (``training/loop.py``) drives it
 through ``begin_episode`` / ``explore`` / ``observe`` / ``end_episode``.
 """
 
@@ -30,7 +31,9 @@ class Agent(Policy):
         self.world = world
         self.device = torch.device(device)
         self.n_actions = world.n_actions
-        self.obs_dim = 2
+        # configs made before the key existed saw the position only
+        self.observe_time = bool(cfg.get("observe_time", False))
+        self.obs_dim = 3 if self.observe_time else 2
         self.rng = rng_for(cfg["seed"], f"agent.{self.algo}")
         self.torch_gen = torch.Generator().manual_seed(int(self.rng.integers(2**62)))
         torch.manual_seed(int(self.rng.integers(2**62)))  # layer initialisation
@@ -53,6 +56,16 @@ class Agent(Policy):
         """The discount of the constraint cost d (the robust agent may count failures)."""
         return self.cfg["discount"]
 
+    def features(self, obs: np.ndarray, steps) -> np.ndarray:
+        """What the networks see: the (n, 2) observations and, with ``observe_time``, the
+        agent's own clock t / N_max (``steps``: an int or (n,) steps taken so far). The clock is
+        the agent's, not the map's: it counts its own moves."""
+        obs = np.asarray(obs, dtype=np.float32)
+        if not self.observe_time:
+            return obs
+        clock = np.broadcast_to(np.asarray(steps, np.float32) / self.world.max_steps, obs.shape[:1])
+        return np.concatenate([obs, clock[:, None]], axis=1)
+
     # -- training interface --------------------------------------------------------------
     def progress(self) -> float:
         return self.episode / max(1, self.cfg["episodes"])
@@ -73,7 +86,11 @@ class Agent(Policy):
         self, obs, action, cost, constraint, reward, next_obs, terminated, truncated, store=True
     ) -> dict:
         """Store the step and, when due, learn. Returns training statistics (may be empty).
-        ``store=False``: no transition starts from this step (see the replay's ``add_step``)."""
+        ``store=False``: no transition starts from this step (see the replay's ``add_step``).
+        With ``observe_time`` the time limit is part of the state, so reaching it ends the MDP:
+        no bootstrap from a state with no step left (Pardo et al. 2018)."""
+        if self.observe_time:
+            terminated = terminated or truncated
         self.replay.add_step(
             obs,
             action,
@@ -119,8 +136,16 @@ class Agent(Policy):
         pass
 
     def act(self, obs: np.ndarray, batch=None) -> np.ndarray:
+        """Greedy actions for a batch of UAVs (its ``steps`` are the clock of ``features``)."""
+        if self.observe_time and batch is None:
+            raise ValueError("a time-aware agent acts on a UAVBatch (it needs the step counts)")
+        steps = batch.steps if batch is not None else 0
+        return self.greedy_actions(self.features(obs, steps))
+
+    def greedy_actions(self, features: np.ndarray) -> np.ndarray:
+        """argmax of ``greedy_scores`` on (n, obs_dim) network inputs (see ``features``)."""
         with torch.no_grad():
-            return self.greedy_scores(self.tensor(obs)).argmax(dim=1).cpu().numpy()
+            return self.greedy_scores(self.tensor(features)).argmax(dim=1).cpu().numpy()
 
     # -- checkpoint state ----------------------------------------------------------------
     def modules(self) -> dict[str, torch.nn.Module]:

@@ -122,13 +122,21 @@ class RobustDDQN(Agent):
         for _ in range(steps):
             pos = self.rng.uniform(0.0, area, (batch, 2))
             target = self.tensor(self.distance_seeking_probs(pos, temperature_m))
-            logp = torch.log_softmax(self.policy(self.tensor(pos / area)), dim=1)
+            logp = torch.log_softmax(self.policy(self.tensor(self.random_features(pos))), dim=1)
             loss = -(target * logp).sum(dim=1).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
 
-    def free_space_cost(self, pos_m: np.ndarray) -> np.ndarray:
+    def random_features(self, pos_m: np.ndarray) -> np.ndarray:
+        """Network inputs at ``pos_m`` for the initial fits: with ``observe_time`` a uniform
+        clock, so the fit holds at every step (no draw otherwise: the same runs as before)."""
+        obs = pos_m / self.world.area_m
+        if not self.observe_time:
+            return obs
+        return self.features(obs, self.rng.integers(0, self.world.max_steps, len(pos_m)))
+
+    def free_space_cost(self, pos_m: np.ndarray, steps_left=None) -> np.ndarray:
         """Q_C prior: c(q'_a) + discounted cost of flying on to the goal in free space along a
         shortest lattice path, the distance to the goal shrinking by one step per move:
 
@@ -136,7 +144,8 @@ class RobustDDQN(Agent):
 
         in closed form from the tables S0[j] = sum_{t<=j} g^t and S1[j] = sum_{t<=j} t g^t (the
         max is positive for the first m = min(K, ceil(dist / step) - 1) terms), since it runs once
-        per update on every sample and action."""
+        per update on every sample and action. ``steps_left`` ((n,) moves left after this
+        one, for a time-aware agent whose episode ends at N_max) caps K further."""
         w = self.world
         nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
         nxt = np.clip(nxt, 0.0, w.area_m - 1e-6)
@@ -145,7 +154,8 @@ class RobustDDQN(Agent):
         k = np.ceil(dx / w.step_m) + np.ceil(dy / w.step_m)  # moves still needed after a
         dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
         s0, s1 = self.discount_tables
-        big_k = np.minimum(k, w.max_steps).astype(np.int64)
+        cap = w.max_steps if steps_left is None else np.asarray(steps_left)[:, None]
+        big_k = np.minimum(k, cap).astype(np.int64)
         m = np.clip(np.ceil(dist / w.step_m) - 1, 0, big_k).astype(np.int64)
         later = w.move_penalty * s0[big_k] + (dist * s0[m] - w.step_m * s1[m]) / w.area_m
         return w.move_penalty + dist / w.area_m + later
@@ -160,8 +170,19 @@ class RobustDDQN(Agent):
         """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""
         if not self.cfg["robust"]["q_c_residual"]:
             return 0.0
-        pos = obs.detach().cpu().numpy().astype(np.float64) * self.world.area_m
-        return torch.as_tensor(self.free_space_cost(pos), dtype=obs.dtype, device=obs.device)
+        cost = self.free_space_cost_at(obs.detach().cpu().numpy().astype(np.float64))
+        return torch.as_tensor(cost, dtype=obs.dtype, device=obs.device)
+
+    def free_space_cost_at(self, x: np.ndarray) -> np.ndarray:
+        """``free_space_cost`` at network inputs ``x`` (see ``features``)."""
+        return self.free_space_cost(x[:, :2] * self.world.area_m, self.steps_left(x))
+
+    def steps_left(self, x: np.ndarray) -> np.ndarray | None:
+        """Moves left after this one at network inputs ``x``: N_max - t - 1 from the clock
+        t / N_max of a time-aware agent; None (the full horizon) otherwise."""
+        if not self.observe_time:
+            return None
+        return np.maximum(self.world.max_steps * (1.0 - x[:, 2]) - 1.0, 0.0).round()
 
     def cost_q(
         self, obs: torch.Tensor, target: bool = False, prior=None, features=None
@@ -178,8 +199,9 @@ class RobustDDQN(Agent):
         area = self.world.area_m
         for _ in range(steps):
             pos = self.rng.uniform(0.0, area, (batch, 2))
-            target = self.tensor(self.free_space_cost(pos))
-            loss = F.mse_loss(self.q_c(self.tensor(pos / area)), target)
+            x = self.random_features(pos)
+            target = self.tensor(self.free_space_cost(pos, self.steps_left(x)))
+            loss = F.mse_loss(self.q_c(self.tensor(x)), target)
             opt.zero_grad()
             loss.backward()
             opt.step()

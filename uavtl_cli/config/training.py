@@ -30,6 +30,12 @@ TRAIN_SCHEMA: Schema = {
         0,
         12,
     ),
+    "observe_time": Field(
+        "bool",
+        False,
+        "the agent also sees its own step count t / N_max (a time-aware state: the time limit "
+        "becomes part of the MDP and ends it, instead of an unseen truncation; off = the paper)",
+    ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
     "batch_size": Field("int", 32, "minibatch size", 1, 65536),

@@ -303,7 +303,8 @@ class Trainer:
 
     def run_episode(self, batch: UAVBatch) -> dict:
         start = sample_starts(self.world, 1, self.starts_rng)
-        obs = batch.reset(start)[0]
+        # what the agent sees: the position and, if time-aware, its own clock
+        obs = self.agent.features(batch.reset(start), batch.steps)[0]
         self.begin_episode(obs)
         ret = cost = 0.0
         teacher = 0
@@ -312,7 +313,7 @@ class Trainer:
             action, by_teacher = self.choose_action(obs, step)
             teacher += int(by_teacher)
             out = batch.step(np.array([action]))
-            nxt = out.observation[0].copy()
+            nxt = self.agent.features(out.observation, batch.steps)[0].copy()
             self.agent.observe(
                 obs,
                 action,

@@ -70,11 +70,11 @@ class AdvisedTrainer(Trainer):
     def choose_action(self, obs: np.ndarray, step: int) -> tuple[int, bool]:
         if not self.topts["advice"]:
             return self.agent.explore(obs, step), False
-        pos = obs.astype(np.float64) * self.world.area_m
+        pos = obs[:2].astype(np.float64) * self.world.area_m  # (a clock may follow)
         if self.memory.is_known(pos):
             return self.agent.explore(obs, step), False
         self.memory.add(pos)
-        return int(self.teacher.act(obs[None])[0]), True
+        return int(self.teacher.greedy_actions(obs[None])[0]), True
 
     def store_transition(self, by_teacher: bool) -> bool:
         return self.topts["teacher_transitions"] or not by_teacher

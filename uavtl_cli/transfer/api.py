@@ -58,6 +58,7 @@ def check_teacher(
 ARCHITECTURE_KEYS = (
     ("algo",),
     ("position_octaves",),
+    ("observe_time",),
     ("robust", "q_hidden"),
     ("robust", "policy_hidden"),
     ("robust", "twin_constraint"),

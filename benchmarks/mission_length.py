@@ -1,0 +1,75 @@
+"""Where a trained policy fails, by mission length: its failures on the standard starts grouped by
+the oracle's fewest steps, as timeouts and violations.
+
+Why: with N_max = 100 moves of 10 m, a start whose shortest budget-respecting path takes 90
+steps leaves the agent a 10 % detour; an agent that sees only its position cannot tell that the
+limit is near. This tells failures of long missions (the time limit) from short ones (the
+budget).
+
+    python benchmarks/mission_length.py --workdir WORKDIR RUN [RUN ...] [--checkpoint best]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+from uavtl_cli.policies.oracle import oracle_steps
+from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+BINS = ((0, 59), (60, 79), (80, 89), (90, 100))
+
+
+def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> list[dict]:
+    """One row per band of the oracle's fewest steps, and one for the starts it cannot solve."""
+    best = oracle_steps(world, starts)
+    e = rollout(agent, world, starts, seed)
+    rows = []
+    bands = [(f"{lo}-{hi}", (best >= lo) & (best <= hi)) for lo, hi in BINS]
+    for label, m in [*bands, ("unsolvable", best < 0)]:
+        rows.append(
+            {
+                "oracle steps": label,
+                "starts": int(m.sum()),
+                "successes": int((m & e.success).sum()),
+                "timeouts": int((m & e.timeout).sum()),
+                "violations": int((m & e.violation).sum()),
+            }
+        )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    for name in args.runs:
+        agent, world, config = load_trained(
+            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
+        )
+        ev = config["scenario"]["evaluation"]
+        starts = evaluation_starts(world, ev["episodes"], ev["seed"])
+        rows = by_mission_length(agent, world, starts, ev["seed"])
+        print(
+            f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} standard starts"
+        )
+        print("  oracle steps  starts  successes  timeouts  violations")
+        for r in rows:
+            print(
+                f"  {r['oracle steps']:>12s}  {r['starts']:6d}  {r['successes']:9d}  "
+                f"{r['timeouts']:8d}  {r['violations']:10d}"
+            )
+        solvable = sum(r["starts"] for r in rows[:-1])
+        success = sum(r["successes"] for r in rows)
+        print(f"  normalised success {success / solvable:.3f}")
+
+
+if __name__ == "__main__":
+    main()
