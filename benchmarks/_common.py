@@ -56,6 +56,35 @@ def run_parser(doc: str):
     return ap
 
 
+def runs_parser(doc: str):
+    """An argument parser for a benchmark that reads several trained runs: RUN ..., --workdir,
+    --checkpoint (the script adds its own options)."""
+    import argparse
+    from pathlib import Path
+
+    from uavtl_cli.training.load import CHECKPOINTS
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
+    return ap
+
+
+def load_runs(args):
+    """(name, agent, world, config) of each of ``args.runs``, at one torch thread."""
+    import torch
+
+    from uavtl_cli.training.load import find_run, load_trained
+
+    torch.set_num_threads(1)
+    for name in args.runs:
+        agent, world, config = load_trained(
+            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
+        )
+        yield name, agent, world, config
+
+
 def load_run(args, robust: bool = False):
     """(agent, world, config) of ``args.run`` at one torch thread; ``robust``: refuse any other
     algorithm with a one-line error."""

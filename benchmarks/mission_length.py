@@ -11,15 +11,16 @@ budget).
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.oracle import oracle_steps
-from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import load_runs, runs_parser  # noqa: E402
 
 BINS = ((0, 59), (60, 79), (80, 89), (90, 100))
 
@@ -44,16 +45,8 @@ def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> list[dict]
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+")
-    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
-    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
-    args = ap.parse_args()
-    torch.set_num_threads(1)
-    for name in args.runs:
-        agent, world, config = load_trained(
-            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
-        )
+    args = runs_parser(__doc__).parse_args()
+    for name, agent, world, config in load_runs(args):
         ev = config["scenario"]["evaluation"]
         starts = evaluation_starts(world, ev["episodes"], ev["seed"])
         rows = by_mission_length(agent, world, starts, ev["seed"])

@@ -9,20 +9,17 @@ a policy stuck between two cells from one that wanders.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import sample_starts
-from uavtl_cli.training.load import CHECKPOINTS, find_run, load_trained
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import loop_share  # noqa: E402
+from _common import load_runs, loop_share, runs_parser  # noqa: E402
 
 
 def timeout_loops(agent, world, starts: np.ndarray, last: int = 20) -> dict:
@@ -43,19 +40,12 @@ def timeout_loops(agent, world, starts: np.ndarray, last: int = 20) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+")
-    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap = runs_parser(__doc__)
     ap.add_argument("--starts", type=int, default=300)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     args = ap.parse_args()
-    torch.set_num_threads(1)
     print("run  timeouts  of them ending in a 1-2 cell loop")
-    for name in args.runs:
-        agent, world, _ = load_trained(
-            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
-        )
+    for name, agent, world, _ in load_runs(args):
         starts = sample_starts(world, args.starts, rng_for(args.seed, "timeout_loops.starts"))
         r = timeout_loops(agent, world, starts)
         print(f"{name}  {r['timeouts']:.3f}  {r['looping']:.2f}")
