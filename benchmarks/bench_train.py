@@ -72,9 +72,11 @@ def main() -> None:
     ref = (time.perf_counter() - t0) / args.updates
     print(f"reference MLP update: {ref * 1e3:.2f} ms")
 
+    off = {"policy_process": False}
     variants = (
-        ("robust", {"algo": "robust"}),
-        ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}}),
+        ("robust", {"algo": "robust", **off}),
+        ("robust, policy process", {"algo": "robust", "policy_process": True}),
+        ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}, **off}),
         ("dueling", {"algo": "dueling"}),
     )
     agents = {label: filled_agent(world, resolve_training(cfg)) for label, cfg in variants}
@@ -116,6 +118,13 @@ def main() -> None:
         )
     twin = [a / b for a, b in zip(rounds["robust"], rounds["robust, one Q_D"], strict=True)]
     print(f"twin Q_D (the default) / one Q_D per update: {', '.join(f'{r:.2f}' for r in twin)}")
+    split = [a / b for a, b in zip(rounds["robust"], rounds["robust, policy process"], strict=True)]
+    print(
+        "in-process / policy process (the default on 2+ cores) per update: "
+        f"{', '.join(f'{r:.2f}' for r in split)}"
+    )
+    for agent in agents.values():
+        agent.close()
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 

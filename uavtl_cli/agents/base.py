@@ -193,6 +193,9 @@ class Agent(Policy):
     def load_extra_counters(self, counters: dict) -> None:  # noqa: B027
         pass
 
+    def close(self) -> None:  # noqa: B027
+        """Release what the agent started (the robust agent's policy process)."""
+
 
 def _to_tensors(obj):
     """numpy arrays -> tensors, recursively (checkpoints load with weights_only=True)."""

@@ -31,6 +31,7 @@ that still explores).
 from __future__ import annotations
 
 import copy
+import os
 
 import numpy as np
 import torch
@@ -43,7 +44,14 @@ from uavtl_cli.agents.networks import (
     cosine_schedule,
     linear_schedule,
 )
+from uavtl_cli.agents.policy_worker import PolicyWorker
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+
+# "auto" gives the policy step its own process only for runs long enough to repay its start
+# (about 2 s to spawn and import torch) and where a second core exists.
+POLICY_PROCESS_MIN_EPISODES = 1000
+# "0" or "1" in the environment overrides auto (a sweep that runs one job per core sets "0")
+POLICY_PROCESS_ENV = "UAVTL_POLICY_PROCESS"
 
 
 class RobustDDQN(Agent):
@@ -67,6 +75,7 @@ class RobustDDQN(Agent):
         self.discount_tables = self._discount_tables()  # for the free-space prior
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
+        self.policy_worker: PolicyWorker | None = None  # started by the first policy update
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
@@ -244,12 +253,17 @@ class RobustDDQN(Agent):
         keep = self.tensor(b.discount * (1.0 - b.done))
         keep_d = self.tensor(b.discount_d * (1.0 - b.done))
         n = obs.shape[0]
+        train_policy = self.episode >= self.cfg["robust"]["policy_warmup_episodes"]
         with torch.no_grad():
             both = torch.cat([obs, nxt])
             # Every network shares the fixed position encoding: encode the batch once.
             feat = self.q_c.encode(both)
             f_obs, f_nxt = feat[:n], feat[n:]
-            pi_b = torch.softmax(self.policy_target.head(feat), dim=-1).double()  # pi_B at s, s'
+            worker = self._policy_worker(feat) if train_policy else None
+            if worker is not None:  # pi_B and the policy's forward run in the other process
+                worker.begin(feat, n)
+            else:
+                pi_b = torch.softmax(self.policy_target.head(feat), dim=-1).double()  # s, s'
             prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
             prior_next = prior[n:] if torch.is_tensor(prior) else 0
         # The online networks at s (trained) and s' (choosing pi*(.|s')) in one forward pass.
@@ -263,6 +277,8 @@ class RobustDDQN(Agent):
         else:
             q_d_lp = q_d_both
         with torch.no_grad():
+            if worker is not None:
+                pi_b = worker.baseline_probs().double()
             # One batched solve gives both safe policies (the solver works row by row): pi*(.|s)
             # from the pre-update Q values is the distillation target, pi*(.|s') the bootstrap
             # policy (the online networks choose, the targets evaluate, as in double Q-learning).
@@ -284,14 +300,20 @@ class RobustDDQN(Agent):
             delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
             sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
         q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
+        if worker is not None:
+            # the policy's step runs in the other process while this one updates the Q networks
+            self._anneal_lr(self.policy_opt, "policy_lr")
+            worker.finish(target_pi.float(), self.policy_opt.param_groups[0]["lr"])
         self._anneal_lr(self.q_opt, "q_lr")
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()
         self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
 
-        if self.episode < self.cfg["robust"]["policy_warmup_episodes"]:
+        if not train_policy:
             return {"q_loss": q_loss.item()}
+        if worker is not None:
+            return {"q_loss": q_loss.item(), "policy_loss": worker.result()}
         logp = torch.log_softmax(self.policy.head(f_obs), dim=1)
         policy_loss = -(target_pi.float() * logp).sum(1).mean()
         self._anneal_lr(self.policy_opt, "policy_lr")
@@ -299,6 +321,60 @@ class RobustDDQN(Agent):
         policy_loss.backward()
         self.policy_opt.step()
         return {"q_loss": q_loss.item(), "policy_loss": policy_loss.item()}
+
+    # -- the policy step's process (agents/policy_worker.py) -------------------------------
+    def wants_policy_process(self) -> bool:
+        """``policy_process``: true, false, or null (auto): on for a CPU run of at least
+        POLICY_PROCESS_MIN_EPISODES episodes with one torch thread (the training default; the
+        child uses the parent's count, and idle OpenMP threads of two processes spin against
+        each other) on a machine with two or more usable cores, unless POLICY_PROCESS_ENV says
+        otherwise. It changes the speed only: the weights are the same either way."""
+        mode = self.cfg.get("policy_process")  # runs made before the key: auto
+        if mode is False or self.device.type != "cpu":
+            return False
+        if mode is True:
+            return True
+        if os.environ.get(POLICY_PROCESS_ENV) in ("0", "1"):
+            return os.environ[POLICY_PROCESS_ENV] == "1"
+        return (
+            len(os.sched_getaffinity(0)) >= 2
+            and torch.get_num_threads() == 1
+            and self.cfg["episodes"] >= POLICY_PROCESS_MIN_EPISODES
+        )
+
+    def _policy_worker(self, features: torch.Tensor) -> PolicyWorker | None:
+        """The policy process for an update on ``features`` (s and s'), started on first use."""
+        if self.policy_worker is None and self.wants_policy_process():
+            rc = self.cfg["robust"]
+            spec = (self.obs_dim, self.n_actions, rc["policy_hidden"], self.cfg["position_octaves"])
+            self.policy_worker = PolicyWorker(
+                self.policy,
+                self.policy_target,
+                spec,
+                self.policy_opt,
+                max(2 * self.cfg["batch_size"], features.shape[0]),
+                features.shape[1],
+                self.n_actions,
+            )
+        return self.policy_worker
+
+    def state_dict(self) -> dict:
+        if self.policy_worker is not None:  # the child holds the policy's Adam state
+            self.policy_opt.load_state_dict(self.policy_worker.optimizer_state())
+        return super().state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        if self.policy_worker is not None:
+            self.policy_worker.load_optimizer_state(self.policy_opt.state_dict())
+
+    def close(self) -> None:
+        """Stop the policy process, keeping its Adam state here (a later update starts a new
+        one from it)."""
+        if self.policy_worker is not None:
+            self.policy_opt.load_state_dict(self.policy_worker.optimizer_state())
+            self.policy_worker.close()
+            self.policy_worker = None
 
     def _anneal_lr(self, optimizer: torch.optim.Optimizer, key: str) -> None:
         """Set ``key``'s learning rate for this update: constant, or annealed from ``key`` to

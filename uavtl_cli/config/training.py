@@ -22,6 +22,14 @@ TRAIN_SCHEMA: Schema = {
     "torch_threads": Field(
         "int", 1, "torch CPU threads (1 is fastest for these small nets)", 1, 256
     ),
+    "policy_process": Field(
+        "bool",
+        None,
+        "run the robust agent's policy step in a second process, beside the Q update (speed "
+        "only: the same weights bit for bit); null = auto: on for CPU runs of 1000+ episodes "
+        "with one torch thread on 2+ cores",
+        nullable=True,
+    ),
     "position_octaves": Field(
         "int",
         6,

@@ -320,6 +320,10 @@ def single_threaded() -> None:
     pools of concurrent runs starve each other)."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
+
+    # every core already runs a job: a policy process per run would only oversubscribe them
+    os.environ.setdefault(POLICY_PROCESS_ENV, "0")
     import numba
     import torch
 

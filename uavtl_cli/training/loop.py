@@ -393,6 +393,7 @@ class Trainer:
                     )
                 t_last = time.perf_counter()
         finally:
+            self.agent.close()
             episodes.close()
             evals.close()
             if selects is not None:

@@ -1,0 +1,191 @@
+"""The robust agent's policy step in a second process (``policy_process``) changes the speed
+only: the same seed gives the same weights, optimiser state, logs and checkpoints bit for bit,
+and checkpoints move freely between the two modes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tests.test_training import SMALL as TRAIN_SMALL
+from tests.test_training import _evals, _logs, world  # noqa: F401  (fixture)
+from uavtl_cli.config.training import resolve_training
+from uavtl_cli.sim.core import UAVBatch
+from uavtl_cli.training.loop import Trainer, load_checkpoint, make_agent
+from uavtl_cli.training.runs import RunDir, write_run_files
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """As training runs (``torch_threads: 1``): the child uses the parent's thread count."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+MODES = {"on": True, "off": False, "auto": None}  # the YAML values true, false, null
+
+
+def _cfg(mode: str, **extra) -> dict:
+    return resolve_training(
+        {**TRAIN_SMALL, "algo": "robust", "policy_process": MODES[mode], **extra}
+    )
+
+
+def _filled_agent(w, mode: str, seed: int = 0):
+    """A robust agent with a few hundred transitions of its own behaviour in the replay."""
+    agent = make_agent(_cfg(mode, seed=seed), w, "cpu")
+    rng = np.random.default_rng(seed)
+    batch = UAVBatch(w, 1)
+    while agent.replay.size < 300:
+        obs = batch.reset(rng.uniform(0, w.area_m, (1, 2)))[0]
+        agent.begin_episode(obs)
+        while not batch.done[0]:
+            a = agent.explore(obs, 0)
+            out = batch.step(np.array([a]))
+            nxt = out.observation[0].copy()
+            agent.replay.add_step(
+                obs,
+                a,
+                out.cost[0],
+                out.constraint_cost[0],
+                out.reward[0],
+                nxt,
+                bool(out.terminated[0]),
+                bool(out.truncated[0]),
+                agent.episode_eps(),
+                0,
+            )
+            obs = nxt
+    return agent
+
+
+def _assert_same_state(a: dict, b: dict) -> None:
+    for name, state in a["modules"].items():
+        for key, tensor in state.items():
+            assert torch.equal(tensor, b["modules"][name][key]), (name, key)
+    for name, opt in a["optimizers"].items():
+        other = b["optimizers"][name]
+        assert opt["param_groups"] == other["param_groups"], name
+        assert opt["state"].keys() == other["state"].keys(), name
+        for i, slots in opt["state"].items():
+            for key, tensor in slots.items():
+                assert torch.equal(tensor, other["state"][i][key]), (name, i, key)
+    assert a["counters"] == b["counters"]
+
+
+def _leftover_files() -> list[str]:
+    shm = Path("/dev/shm")
+    return sorted(p.name for p in shm.glob("uavtl-policy-*")) if shm.is_dir() else []
+
+
+def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa: F811
+    w, _ = world
+    before = _leftover_files()
+    inline, remote = _filled_agent(w, "off"), _filled_agent(w, "on")
+    for _ in range(40):
+        stats_inline, stats_remote = inline.learn(), remote.learn()
+        assert stats_inline == stats_remote  # the same losses, to the last bit
+    assert inline.policy_worker is None
+    worker = remote.policy_worker
+    assert worker is not None and worker.proc.poll() is None  # a live child did the work
+    _assert_same_state(inline.state_dict(), remote.state_dict())
+    # the shared files are unlinked once mapped; closing stops the child
+    assert _leftover_files() == before
+    remote.close()
+    assert worker.proc.poll() is not None and remote.policy_worker is None
+    # the Adam state came back with close, so a later update starts a new child from it
+    inline.learn(), remote.learn()
+    _assert_same_state(inline.state_dict(), remote.state_dict())
+    remote.close()
+
+
+def test_a_running_policy_process_takes_a_loaded_state(world):  # noqa: F811
+    """load_state_dict while the child runs: it gets the loaded Adam state, and the shared
+    parameters take the loaded weights in place."""
+    w, _ = world
+    source = _filled_agent(w, "on", seed=0)
+    for _ in range(15):
+        source.learn()
+    saved = source.state_dict()
+    reference = _filled_agent(w, "off", seed=0)
+    for _ in range(15):
+        reference.learn()
+    target = _filled_agent(w, "on", seed=1)  # other weights, replay and Adam state
+    target.learn()
+    assert target.policy_worker is not None
+    target.load_state_dict(saved)
+    for _ in range(10):
+        assert target.learn() == reference.learn()
+    _assert_same_state(reference.state_dict(), target.state_dict())
+    source.close(), target.close()
+
+
+def _train(root: Path, world, mode: str, stop_after=None):  # noqa: F811
+    w, scenario = world
+    run = RunDir(root)
+    tcfg = _cfg(mode)
+    if not run.config.exists():
+        write_run_files(
+            run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "tiny"}, "x"
+        )
+    return Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=stop_after)
+
+
+def test_a_run_with_the_policy_process_resumes_to_the_in_process_run(tmp_path, world):  # noqa: F811
+    full = _train(tmp_path / "off", world, "off")
+    # killed at episode 12 (latest.pt at episode 10) and resumed, both with the process
+    assert _train(tmp_path / "cut", world, "on", stop_after=12) is None
+    resumed = _train(tmp_path / "cut", world, "on")
+    assert _logs(tmp_path / "cut") == _logs(tmp_path / "off")
+    assert _evals(tmp_path / "cut") == _evals(tmp_path / "off")
+    a = load_checkpoint(tmp_path / "off" / "checkpoints" / "latest.pt")["agent"]
+    b = load_checkpoint(tmp_path / "cut" / "checkpoints" / "latest.pt")["agent"]
+    _assert_same_state(a, b)  # the same checkpoint layout too: the modes can swap on resume
+    assert {**full, "run": None} == {**resumed, "run": None}
+
+
+@pytest.mark.parametrize(
+    ("mode", "episodes", "device", "expected"),
+    [
+        ("off", 5000, "cpu", False),
+        ("on", 10, "cpu", True),
+        ("auto", 5000, "cpu", len(os.sched_getaffinity(0)) >= 2),
+        ("auto", 999, "cpu", False),  # too short to repay the child's start
+        ("on", 10, "cuda", False),  # the shared files hold CPU tensors only
+    ],
+)
+def test_when_the_policy_process_is_used(world, mode, episodes, device, expected):  # noqa: F811
+    w, _ = world
+    agent = make_agent(_cfg(mode, episodes=episodes), w, "cpu")
+    agent.device = torch.device(device)  # the rule only; this machine may have no GPU
+    assert agent.wants_policy_process() is expected
+
+
+def test_auto_keeps_the_policy_in_process_with_several_torch_threads(world):  # noqa: F811
+    w, _ = world
+    agent = make_agent(_cfg("auto", episodes=5000), w, "cpu")
+    torch.set_num_threads(2)
+    assert agent.wants_policy_process() is False
+
+
+def test_the_environment_overrides_auto_only(world, monkeypatch):  # noqa: F811
+    """A sweep that runs one job per core turns auto off (reproduce's workers set it)."""
+    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
+    from uavtl_cli.reproduce.jobs import single_threaded
+
+    w, _ = world
+    monkeypatch.delenv(POLICY_PROCESS_ENV, raising=False)
+    monkeypatch.setattr(os, "environ", dict(os.environ))  # single_threaded writes to it
+    single_threaded()
+    torch.set_num_threads(1)
+    assert os.environ[POLICY_PROCESS_ENV] == "0"
+    assert make_agent(_cfg("auto", episodes=5000), w, "cpu").wants_policy_process() is False
+    assert make_agent(_cfg("on", episodes=5000), w, "cpu").wants_policy_process() is True
+    os.environ[POLICY_PROCESS_ENV] = "1"
+    assert make_agent(_cfg("auto", episodes=10), w, "cpu").wants_policy_process() is True
