@@ -189,3 +189,62 @@ def test_the_environment_overrides_auto_only(world, monkeypatch):  # noqa: F811
     assert make_agent(_cfg("on", episodes=5000), w, "cpu").wants_policy_process() is True
     os.environ[POLICY_PROCESS_ENV] = "1"
     assert make_agent(_cfg("auto", episodes=10), w, "cpu").wants_policy_process() is True
+
+
+def test_the_child_ends_with_its_parent_and_a_dead_child_is_a_clear_error(world, tmp_path):  # noqa: F811
+    """SIGKILL of the training process: the child sees the socket close and exits. A child
+    that dies under a run gives a PolicyProcessError (a one-line CLI error), not a hang."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from uavtl_cli.agents.policy_worker import PolicyProcessError
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import sys, time, torch\n"
+        "from tests.test_policy_worker import _filled_agent, MODES\n"
+        "from tests.test_training import SCENARIO\n"
+        "from uavtl_cli.config.scenario import resolve\n"
+        "from uavtl_cli.maps.builder import build_city_map\n"
+        "from uavtl_cli.sim.world import world_from_city\n"
+        "torch.set_num_threads(1)\n"
+        "w = world_from_city(build_city_map(resolve(SCENARIO, 'test')), 'sub6')\n"
+        "a = _filled_agent(w, 'on')\n"
+        "a.learn()\n"
+        "print(a.policy_worker.proc.pid, flush=True)\n"
+        "time.sleep(120)\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    parent = subprocess.Popen(
+        [sys.executable, str(script)],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    try:
+        child = int(parent.stdout.readline())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and Path(f"/proc/{child}").exists():
+            status = Path(f"/proc/{child}/stat").read_text().split()[2]
+            if status == "Z":  # exited, waiting for init to reap it
+                break
+            time.sleep(0.1)
+        alive = Path(f"/proc/{child}").exists() and (
+            Path(f"/proc/{child}/stat").read_text().split()[2] != "Z"
+        )
+        assert not alive, "the policy process outlived its parent"
+    finally:
+        parent.kill()
+
+    w, _ = world
+    agent = _filled_agent(w, "on")
+    agent.learn()
+    agent.policy_worker.proc.kill()
+    agent.policy_worker.proc.wait()
+    with pytest.raises(PolicyProcessError, match="policy process stopped"):
+        agent.learn()

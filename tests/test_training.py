@@ -159,7 +159,9 @@ def test_run_folder_contents(tmp_path, world):
     assert config["training"]["algo"] == "robust" and config["scenario"]["name"] == "tiny"
     meta = json.loads((run / "meta.json").read_text())
     assert {"command", "seed", "city_config_sha256", "versions"} <= set(meta)
-    assert {"uavtl", "torch", "numpy", "numba", "python"} <= set(meta["versions"])
+    assert {"uavtl", "torch", "numpy", "numba", "python", "cpu", "torch_cpu_capability"} <= set(
+        meta["versions"]
+    )
     with (run / "metrics" / "episodes.csv").open() as f:
         assert next(csv.reader(f)) == EPISODE_COLUMNS
     final = json.loads((run / "final_eval.json").read_text())["rows"][0]

@@ -35,6 +35,8 @@ from pathlib import Path
 
 import torch
 
+from uavtl_cli.errors import UavtlError
+
 
 def _mapped(path: str, shape: tuple[int, ...]) -> torch.Tensor:
     """A float32 tensor of ``shape`` backed by the shared file ``path``."""
@@ -60,6 +62,11 @@ def _send(conn: Connection, *msg) -> None:
 
 def _recv(conn: Connection) -> tuple:
     return pickle.loads(conn.recv_bytes())
+
+
+class PolicyProcessError(UavtlError):
+    """The policy process stopped under a run (killed, out of memory); the run resumes from
+    its last checkpoint, with ``policy_process: false`` if it keeps happening."""
 
 
 def serve(conn: Connection) -> None:
@@ -155,14 +162,15 @@ class PolicyWorker:
         )
         child.close()
         self.conn = Connection(parent.detach())
-        opt_state = _to_bytes(optimizer.state_dict())
-        _send(self.conn, "setup", spec, files, opt_state, torch.get_num_threads())
-        if _recv(self.conn) != ("ready",):
-            raise RuntimeError("the policy process did not start")
-        # Both processes have mapped the files: their names can go (the mappings stay), so
-        # nothing is left in /dev/shm even if a process is killed.
-        tmp.cleanup()
         self.pending = 0  # replies still to read
+        opt_state = _to_bytes(optimizer.state_dict())
+        try:
+            self._request("setup", spec, files, opt_state, torch.get_num_threads())
+            self._reply()
+        finally:
+            # Both processes have mapped the files (or the child failed): their names can go
+            # (the mappings stay), so nothing is left in /dev/shm even if a process is killed.
+            tmp.cleanup()
 
     def begin(self, features: torch.Tensor, n: int) -> None:
         """Start an update on the encoded batch ``features`` (rows: s, then s'; the first
@@ -171,33 +179,54 @@ class PolicyWorker:
         rows = features.shape[0]
         self.feat[:rows].copy_(features)
         self.rows = rows
-        _send(self.conn, "begin", rows, n)
+        self._request("begin", rows, n)
         self.n, self.pending = n, 1
+
+    def _request(self, *msg) -> None:
+        try:
+            _send(self.conn, *msg)
+        except OSError as exc:  # BrokenPipeError, ConnectionResetError
+            raise self._stopped() from exc
+
+    def _stopped(self) -> PolicyProcessError:
+        return PolicyProcessError(
+            f"the policy process stopped (exit code {self.proc.poll()}); resume the run, or "
+            "set policy_process: false in the training config"
+        )
+
+    def _reply(self):
+        try:
+            return _recv(self.conn)
+        except (EOFError, OSError) as exc:
+            raise self._stopped() from exc
 
     def baseline_probs(self) -> torch.Tensor:
         """pi_B(.|s) and pi_B(.|s') of the update ``begin`` started (a view: copy to keep)."""
-        _recv(self.conn)
+        self._reply()
         self.pending = 0
         return self.pi_b[: self.rows]
 
     def finish(self, target_pi: torch.Tensor, lr: float) -> None:
         self.target[: self.n].copy_(target_pi)
-        _send(self.conn, "finish", self.n, float(lr))
+        self._request("finish", self.n, float(lr))
         self.pending = 1
 
     def result(self) -> float:
         self.pending = 0
-        return _recv(self.conn)[0]
+        return self._reply()[0]
 
     def optimizer_state(self) -> dict:
         self._settle()
-        _send(self.conn, "get_state")
-        return _from_bytes(self.conn.recv_bytes())
+        self._request("get_state")
+        try:
+            return _from_bytes(self.conn.recv_bytes())
+        except (EOFError, OSError) as exc:
+            raise self._stopped() from exc
 
     def load_optimizer_state(self, state: dict) -> None:
         self._settle()
-        _send(self.conn, "set_state", _to_bytes(state))
-        _recv(self.conn)
+        self._request("set_state", _to_bytes(state))
+        self._reply()
 
     def _settle(self) -> None:
         if self.pending:

@@ -117,7 +117,23 @@ def versions() -> dict:
         "numpy": numpy.__version__,
         "numba": numba.__version__,
         "platform": platform.platform(),
+        # The same seed repeats a run bit for bit on the same kind of CPU; torch picks its
+        # kernels by instruction set, so another CPU may round differently (docs/training.md).
+        "cpu": cpu_model(),
+        "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
     }
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux /proc/cpuinfo), else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def write_run_files(run: RunDir, config: dict, city_hash: str) -> None:
