@@ -22,7 +22,9 @@ def block_world():
 
 
 CONFIG = {
-    "episodes": 150,
+    # 150 episodes sat where the robust agent's learning takes hold: on an AVX2 host it ended
+    # at 0.44 / 0.47 / 0.81 success for seeds 0 / 1 / 2 (random 0.08), at 200 at 0.79-0.82
+    "episodes": 200,
     "eval_every": 50,
     "eval_starts": 40,
     "final_eval_episodes": 200,
@@ -67,10 +69,10 @@ def test_agents_end_well_above_random(baselines, trained, algo):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4: after 150 episodes on this map (budget 2) the robust agent still breaks "
-    "the budget in 21-25 % of the evaluation episodes with one Q_D, 20 / 50 % with the twins "
-    "and 18.5 / 50 % with the twins and annealed rates (seeds 0 / 1; greedy: 50 %): the CMDP "
-    "bounds the mean number of failures, which lets a mean of 2 put many episodes over 2",
+    reason="issue 4: after 200 episodes on this map (budget 2) the robust agent still breaks "
+    "the budget in 18.5-21.5 % of the evaluation episodes (seeds 0-2, the twins and annealed "
+    "rates; at 150 episodes 21-25 % with one Q_D, 18.5-50 % with the twins; greedy: 50 %): the "
+    "CMDP bounds the mean number of failures, which lets a mean of 2 put many episodes over 2",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
