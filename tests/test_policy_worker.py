@@ -5,9 +5,9 @@ and checkpoints move freely between the two modes."""
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 
@@ -38,31 +38,16 @@ def _cfg(mode: str, **extra) -> dict:
 
 
 def _filled_agent(w, mode: str, seed: int = 0):
-    """A robust agent with a few hundred transitions of its own behaviour in the replay."""
-    agent = make_agent(_cfg(mode, seed=seed), w, "cpu")
-    rng = np.random.default_rng(seed)
+    """A robust agent with a few hundred transitions of its own behaviour in the replay, stored
+    by the training loop's own episodes (no updates: the tests call ``learn`` themselves)."""
+    cfg = _cfg(mode, seed=seed, learning_starts=10**9)
+    unused = RunDir(Path(tempfile.gettempdir()) / "uavtl-test-unused-run")  # nothing is written
+    trainer = Trainer(unused, cfg, w, {"episodes": 40, "seed": 1})
     batch = UAVBatch(w, 1)
-    while agent.replay.size < 300:
-        obs = batch.reset(rng.uniform(0, w.area_m, (1, 2)))[0]
-        agent.begin_episode(obs)
-        while not batch.done[0]:
-            a = agent.explore(obs, 0)
-            out = batch.step(np.array([a]))
-            nxt = out.observation[0].copy()
-            agent.replay.add_step(
-                obs,
-                a,
-                out.cost[0],
-                out.constraint_cost[0],
-                out.reward[0],
-                nxt,
-                bool(out.terminated[0]),
-                bool(out.truncated[0]),
-                agent.episode_eps(),
-                0,
-            )
-            obs = nxt
-    return agent
+    while trainer.agent.replay.size < 300:
+        trainer.run_episode(batch)
+        trainer.agent.end_episode()
+    return trainer.agent
 
 
 def _assert_same_state(a: dict, b: dict) -> None:
