@@ -48,7 +48,7 @@ from uavtl_cli.agents.policy_worker import PolicyWorker
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
-# (about 2 s to spawn and import torch) and where a second core exists.
+# (a few seconds to spawn it and import torch) and where a second core exists.
 POLICY_PROCESS_MIN_EPISODES = 1000
 # "0" or "1" in the environment overrides auto (a sweep that runs one job per core sets "0")
 POLICY_PROCESS_ENV = "UAVTL_POLICY_PROCESS"
