@@ -233,3 +233,5 @@ def test_the_child_ends_with_its_parent_and_a_dead_child_is_a_clear_error(world,
     agent.policy_worker.proc.wait()
     with pytest.raises(PolicyProcessError, match="policy process stopped"):
         agent.learn()
+    agent.close()  # the training loop's cleanup after that error must not raise again
+    assert agent.policy_worker is None

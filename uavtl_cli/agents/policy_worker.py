@@ -238,7 +238,7 @@ class PolicyWorker:
         try:
             self._settle()
             _send(self.conn, "stop")
-        except (BrokenPipeError, EOFError, OSError):
+        except (PolicyProcessError, OSError):  # already gone
             pass
         try:
             self.proc.wait(timeout=10)

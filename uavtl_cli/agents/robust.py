@@ -44,7 +44,7 @@ from uavtl_cli.agents.networks import (
     cosine_schedule,
     linear_schedule,
 )
-from uavtl_cli.agents.policy_worker import PolicyWorker
+from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
@@ -371,8 +371,13 @@ class RobustDDQN(Agent):
     def close(self) -> None:
         """Stop the policy process, keeping its Adam state here (a later update starts a new
         one from it)."""
-        if self.policy_worker is not None:
+        if self.policy_worker is None:
+            return
+        try:
             self.policy_opt.load_state_dict(self.policy_worker.optimizer_state())
+        except PolicyProcessError:
+            pass  # the child died (the run reports it); its state goes with it
+        finally:
             self.policy_worker.close()
             self.policy_worker = None
 

@@ -393,9 +393,9 @@ class Trainer:
                     )
                 t_last = time.perf_counter()
         finally:
-            self.agent.close()
             episodes.close()
             evals.close()
             if selects is not None:
                 selects.close()
+            self.agent.close()
         return self.final_eval()
