@@ -113,6 +113,19 @@ class PolicyNetwork(nn.Module):
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.forward(obs), dim=-1)
 
+    def head_probs(self, features: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(self.head(features), dim=-1)
+
+    def head_log_probs(self, features: torch.Tensor) -> torch.Tensor:
+        return torch.log_softmax(self.head(features), dim=-1)
+
+
+def distillation_loss(target: torch.Tensor, log_probs: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of the policy's ``log_probs`` against the safe policy ``target``, i.e.
+    KL(pi* || pi_hat) up to a constant. One definition for the robust agent's update and its
+    policy process, which must compute it identically."""
+    return -(target * log_probs).sum(1).mean()
+
 
 def linear_schedule(start: float, end: float, fraction: float, progress: float) -> float:
     """``start`` -> ``end`` linearly over the first ``fraction`` of training, then ``end``."""

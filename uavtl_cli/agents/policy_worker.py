@@ -13,9 +13,9 @@ after it, so a second process does it on the other core in two phases per update
 It does the same floating-point operations as the in-process update on the same inputs, so
 the weights are the same bit for bit (tests/test_policy_worker.py).
 
-How: the policy's parameters and the two input buffers are memory-mapped files (in /dev/shm
-where it exists) that both processes map, so no weights are copied; the child owns the
-policy's Adam state and hands it back for checkpoints. The child is a plain
+How: the policy's parameters and the exchange buffers (features, pi_B, pi*) are memory-mapped
+files (in /dev/shm where it exists) that both processes map, so no weights are copied; the
+child owns the policy's Adam state and hands it back for checkpoints. The child is a plain
 ``python -m uavtl_cli.agents.policy_worker FD`` (not ``multiprocessing``), so a user's script
 needs no ``if __name__ == "__main__"`` guard; messages go over a socket pair.
 """
@@ -23,6 +23,7 @@ needs no ``if __name__ == "__main__"`` guard; messages go over a socket pair.
 from __future__ import annotations
 
 import io
+import math
 import os
 import pickle
 import signal
@@ -40,9 +41,7 @@ from uavtl_cli.errors import UavtlError
 
 def _mapped(path: str, shape: tuple[int, ...]) -> torch.Tensor:
     """A float32 tensor of ``shape`` backed by the shared file ``path``."""
-    n = 1
-    for d in shape:
-        n *= d
+    n = math.prod(shape)
     return torch.from_file(path, shared=True, size=max(n, 1), dtype=torch.float32)[:n].view(shape)
 
 
@@ -71,7 +70,7 @@ class PolicyProcessError(UavtlError):
 
 def serve(conn: Connection) -> None:
     """The child's loop: a setup message, then one reply per request."""
-    from uavtl_cli.agents.networks import PolicyNetwork
+    from uavtl_cli.agents.networks import PolicyNetwork, distillation_loss
 
     # Ctrl-C reaches the whole process group; the parent decides when to stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -96,14 +95,14 @@ def serve(conn: Connection) -> None:
         if kind == "begin":
             rows, n = args
             with torch.no_grad():
-                pi_b[:rows].copy_(torch.softmax(policy_target.head(feat[:rows]), dim=-1))
+                pi_b[:rows].copy_(policy_target.head_probs(feat[:rows]))
             _send(conn, "pi_b")
-            logp = torch.log_softmax(policy.head(feat[:n]), dim=1)
+            logp = policy.head_log_probs(feat[:n])
         elif kind == "finish":
             n, lr = args
             for group in opt.param_groups:
                 group["lr"] = lr
-            loss = -(target[:n] * logp).sum(1).mean()
+            loss = distillation_loss(target[:n], logp)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -42,6 +42,7 @@ from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
     cosine_schedule,
+    distillation_loss,
     linear_schedule,
 )
 from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
@@ -263,7 +264,7 @@ class RobustDDQN(Agent):
             if worker is not None:  # pi_B and the policy's forward run in the other process
                 worker.begin(feat, n)
             else:
-                pi_b = torch.softmax(self.policy_target.head(feat), dim=-1).double()  # s, s'
+                pi_b = self.policy_target.head_probs(feat).double()  # at s and s'
             prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
             prior_next = prior[n:] if torch.is_tensor(prior) else 0
         # The online networks at s (trained) and s' (choosing pi*(.|s')) in one forward pass.
@@ -314,8 +315,7 @@ class RobustDDQN(Agent):
             return {"q_loss": q_loss.item()}
         if worker is not None:
             return {"q_loss": q_loss.item(), "policy_loss": worker.result()}
-        logp = torch.log_softmax(self.policy.head(f_obs), dim=1)
-        policy_loss = -(target_pi.float() * logp).sum(1).mean()
+        policy_loss = distillation_loss(target_pi.float(), self.policy.head_log_probs(f_obs))
         self._anneal_lr(self.policy_opt, "policy_lr")
         self.policy_opt.zero_grad()
         policy_loss.backward()
