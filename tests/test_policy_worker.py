@@ -8,6 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -76,6 +77,7 @@ def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa
     for _ in range(40):
         stats_inline, stats_remote = inline.learn(), remote.learn()
         assert stats_inline == stats_remote  # the same losses, to the last bit
+        assert inline.latest_policy_loss() == remote.latest_policy_loss()
     assert inline.policy_worker is None
     worker = remote.policy_worker
     assert worker is not None and worker.proc.poll() is None  # a live child did the work
@@ -88,6 +90,39 @@ def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa
     inline.learn(), remote.learn()
     _assert_same_state(inline.state_dict(), remote.state_dict())
     remote.close()
+
+
+def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(world):  # noqa: F811
+    """Inside an episode an update computes the next action's distribution before its
+    policy step and draws the next batch; the child then hands the distribution over and
+    steps while the parent goes on. The actions, losses and weights match in-process."""
+    w, _ = world
+    agents = [_filled_agent(w, mode) for mode in ("off", "on")]
+    for agent in agents:
+        agent.cfg = {**agent.cfg, "learning_starts": 1}
+    obs = np.array([0.21, 0.37], np.float32)
+    for step in range(60):
+        nxt = np.clip(obs + np.float32(0.01) * (step % 3 - 1), 0.0, 1.0).astype(np.float32)
+        end = step == 29  # one episode boundary in the middle
+        actions = []
+        for agent in agents:
+            actions.append(agent.explore(obs, step))
+            agent.observe(obs, actions[-1], 0.7, float(step % 2), -1.7, nxt, False, end)
+            assert (agent.prefetched is not None) == (not end)
+            assert (agent.act_cache is not None) == (not end)
+            if end:
+                agent.end_episode()
+        assert actions[0] == actions[1]
+        assert agents[0].latest_policy_loss() == agents[1].latest_policy_loss()
+        obs = nxt
+    assert agents[1].policy_worker is not None
+    _assert_same_state(agents[0].state_dict(), agents[1].state_dict())
+    # the cached distribution is the policy's before the latest step (not after it)
+    inline = agents[0]
+    with torch.no_grad():
+        after = inline.policy.probs(inline.tensor(obs[None]))
+    assert not torch.equal(inline.act_cache[1], after)
+    agents[1].close()
 
 
 def test_a_running_policy_process_takes_a_loaded_state(world):  # noqa: F811

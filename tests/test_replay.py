@@ -106,3 +106,21 @@ def test_min_tree_matches_a_scan_after_updates_wraps_and_loading():
     other.load_state_dict(rb.state_dict())
     assert other.tree.min_positive == rb.tree.min_positive
     np.testing.assert_array_equal(other.tree.mins, rb.tree.mins)
+
+
+def test_compiled_window_refresh_matches_the_numpy_reference():
+    """``update_td``'s compiled pass sets every touched leaf to the priority of
+    ``window_td`` (episode ends, the ring's wrap) and leaves the others alone."""
+    rng = np.random.default_rng(11)
+    rb = NStepPrioritizedReplay(41, 2, n_step=5, discount=0.99, eta=0.9, alpha_p=0.6)
+    for episode in range(40):  # about 180 transitions through 41 slots: wraps several times
+        _episode(rb, int(rng.integers(1, 9)), terminated=bool(rng.random() < 0.5), episode=episode)
+        idx = rng.choice(rb.size, size=min(rb.size, 7), replace=False)
+        before = rb.tree.leaf(np.arange(rb.size)).copy()
+        rb.update_td(idx, rng.exponential(1.0, idx.size))
+        touched = np.unique((idx[:, None] - np.arange(rb.n_step)[None, :]) % rb.capacity)
+        touched = touched[touched < rb.size]
+        expect = before.copy()
+        expect[touched] = rb._priority(rb.window_td(touched))
+        np.testing.assert_allclose(rb.tree.leaf(np.arange(rb.size)), expect, rtol=1e-12)
+        assert rb.tree.total == pytest.approx(rb.tree.leaf(np.arange(rb.size)).sum(), rel=1e-12)

@@ -7,8 +7,14 @@ after it, so a second process does it on the other core in two phases per update
 
 1. ``begin``: pi_B at s and s' (the policy's target copy), returned at once, then the
    online policy's forward at s, while the parent runs the Q networks' forwards;
-2. ``finish`` with pi*: the distillation loss, backward and Adam step, while the parent runs
-   the Q networks' backward and step.
+2. ``finish`` with pi*: the behaviour policy at the next state the UAV will act in
+   (returned at once: the parent acts with it), then the distillation loss, backward and Adam
+   step, while the parent runs the Q networks' backward and step and the next steps.
+
+The parent does not wait for the step: it acts, steps the simulator and draws the next batch
+(``begin`` of the next update) meanwhile, and waits only where it reads the policy's weights
+(``settle``). So the two phases of consecutive updates overlap, and the feature buffer is
+double (the child's backward still needs the inputs of its forward).
 
 It does the same floating-point operations as the in-process update on the same inputs, so
 the weights are the same bit for bit (tests/test_policy_worker.py).
@@ -82,7 +88,9 @@ def serve(conn: Connection) -> None:
         for net, key in ((policy, "policy"), (policy_target, "policy_target")):
             for p, (path, shape) in zip(net.parameters(), files[key], strict=True):
                 p.data = _mapped(path, shape)
-    feat, pi_b, target = (_mapped(*files[k]) for k in ("feat", "pi_b", "target"))
+    feats = [_mapped(*files[k]) for k in ("feat0", "feat1")]
+    pi_b, target = (_mapped(*files[k]) for k in ("pi_b", "target"))
+    act_obs, act_probs = (_mapped(*files[k]) for k in ("act_obs", "act_probs"))
     opt = torch.optim.Adam(policy.parameters(), fused=True)
     opt.load_state_dict(_from_bytes(opt_state))
     _send(conn, "ready")
@@ -93,13 +101,18 @@ def serve(conn: Connection) -> None:
         except EOFError:  # the parent is gone
             return
         if kind == "begin":
-            rows, n = args
+            k, rows, n = args
+            feat = feats[k]
             with torch.no_grad():
                 pi_b[:rows].copy_(policy_target.head_probs(feat[:rows]))
-            _send(conn, "pi_b")
+            _send(conn, "pi_b", None)
             logp = policy.head_log_probs(feat[:n])
         elif kind == "finish":
-            n, lr = args
+            n, lr, act = args
+            if act:  # the next action's distribution, from the weights before this step
+                with torch.no_grad():
+                    act_probs.copy_(policy.probs(act_obs))
+                _send(conn, "probs", None)
             for group in opt.param_groups:
                 group["lr"] = lr
             loss = distillation_loss(target[:n], logp)
@@ -107,7 +120,7 @@ def serve(conn: Connection) -> None:
             loss.backward()
             opt.step()
             logp = None
-            _send(conn, loss.item())
+            _send(conn, "done", loss.item())
         elif kind == "get_state":
             conn.send_bytes(_to_bytes(opt.state_dict()))
         elif kind == "set_state":
@@ -122,9 +135,11 @@ class PolicyWorker:
     module doc).
 
     Per update: ``begin`` (features at s and s'), ``baseline_probs`` (pi_B, waits), ``finish``
-    (pi*), ``result`` (the distillation loss, waits). After a ``result`` the shared parameters
-    are settled and the parent may read them (acting, evaluation, target copies, checkpoints)
-    and write them in place (``load_state_dict``)."""
+    (pi*, and the state of the next action if the episode goes on), ``act_probs`` (that
+    action's distribution, waits), ``result`` (the distillation loss, waits for the step).
+    Replies come in the order of the requests; each wait reads up to the one it needs. After
+    ``settle`` the shared parameters are at rest and the parent may read them (acting,
+    evaluation, target copies, checkpoints) and write them in place (``load_state_dict``)."""
 
     def __init__(
         self,
@@ -135,6 +150,7 @@ class PolicyWorker:
         rows: int,
         feat_dim: int,
         n_actions: int,
+        obs_dim: int,
     ):
         shm = "/dev/shm" if os.path.isdir("/dev/shm") else None
         tmp = tempfile.TemporaryDirectory(prefix="uavtl-policy-", dir=shm)
@@ -148,9 +164,20 @@ class PolicyWorker:
                     mapped.copy_(p)
                     p.data = mapped
                     files[key].append((path, tuple(p.shape)))
-        for key, cols in (("feat", feat_dim), ("pi_b", n_actions), ("target", n_actions)):
-            files[key] = (str(Path(tmp.name) / key), (rows, cols))
-        self.feat, self.pi_b, self.target = (_mapped(*files[k]) for k in ("feat", "pi_b", "target"))
+        shapes = {
+            "feat0": (rows, feat_dim),
+            "feat1": (rows, feat_dim),
+            "pi_b": (rows, n_actions),
+            "target": (rows, n_actions),
+            "act_obs": (1, obs_dim),
+            "act_probs": (1, n_actions),
+        }
+        for key, shape in shapes.items():
+            files[key] = (str(Path(tmp.name) / key), shape)
+        self.feats = [_mapped(*files[k]) for k in ("feat0", "feat1")]
+        self.pi_b, self.target = (_mapped(*files[k]) for k in ("pi_b", "target"))
+        self.act_obs, self.probs = (_mapped(*files[k]) for k in ("act_obs", "act_probs"))
+        self.parity = 0  # which feature buffer the next update writes
         parent, child = socket.socketpair()
         package_root = str(Path(__file__).resolve().parents[2])
         path = [package_root, *filter(None, [os.environ.get("PYTHONPATH")])]
@@ -161,11 +188,13 @@ class PolicyWorker:
         )
         child.close()
         self.conn = Connection(parent.detach())
-        self.pending = 0  # replies still to read
+        self.pending: list[str] = []  # the kinds of the replies still to read, in order
+        self.ready: set[str] = set()  # replies read before they were asked for
+        self.loss = float("nan")  # the latest finished step's distillation loss
         opt_state = _to_bytes(optimizer.state_dict())
         try:
             self._request("setup", spec, files, opt_state, torch.get_num_threads())
-            self._reply()
+            self._reply()  # "ready"
         finally:
             # Both processes have mapped the files (or the child failed): their names can go
             # (the mappings stay), so nothing is left in /dev/shm even if a process is killed.
@@ -174,12 +203,14 @@ class PolicyWorker:
     def begin(self, features: torch.Tensor, n: int) -> None:
         """Start an update on the encoded batch ``features`` (rows: s, then s'; the first
         ``n`` are the distillation rows)."""
-        self._settle()
+        self._wait_for("pi_b")  # an update at a time: the previous one has its pi_B
+        self.ready.discard("pi_b")
         rows = features.shape[0]
-        self.feat[:rows].copy_(features)
-        self.rows = rows
-        self._request("begin", rows, n)
-        self.n, self.pending = n, 1
+        self.feats[self.parity][:rows].copy_(features)
+        self._request("begin", self.parity, rows, n)
+        self.parity ^= 1
+        self.rows, self.n = rows, n
+        self.pending.append("pi_b")
 
     def _request(self, *msg) -> None:
         try:
@@ -199,23 +230,55 @@ class PolicyWorker:
         except (EOFError, OSError) as exc:
             raise self._stopped() from exc
 
+    def _read_one(self) -> None:
+        expected = self.pending.pop(0)
+        kind, payload = self._reply()
+        if kind != expected:  # a protocol error, not a user's: fail loudly
+            raise RuntimeError(f"policy process replied {kind!r}, expected {expected!r}")
+        if kind == "done":
+            self.loss = payload
+        else:
+            self.ready.add(kind)
+
+    def _wait_for(self, kind: str) -> None:
+        """Read the replies up to the pending one of ``kind`` (at most one of each kind is
+        pending: an update's requests are answered before the next update's)."""
+        while kind in self.pending:
+            self._read_one()
+
     def baseline_probs(self) -> torch.Tensor:
         """pi_B(.|s) and pi_B(.|s') of the update ``begin`` started (a view: copy to keep)."""
-        self._reply()
-        self.pending = 0
+        self._wait_for("pi_b")
+        self.ready.discard("pi_b")
         return self.pi_b[: self.rows]
 
-    def finish(self, target_pi: torch.Tensor, lr: float) -> None:
+    def finish(self, target_pi: torch.Tensor, lr: float, act_obs: torch.Tensor | None) -> None:
+        """Hand over pi* and start the step; with ``act_obs`` ((1, obs_dim), the state of the
+        next action) the child first computes the behaviour policy there (``act_probs``)."""
         self.target[: self.n].copy_(target_pi)
-        self._request("finish", self.n, float(lr))
-        self.pending = 1
+        act = act_obs is not None
+        if act:
+            self.act_obs.copy_(act_obs)
+        self.ready.discard("probs")
+        self._request("finish", self.n, float(lr), act)
+        self.pending += ["probs", "done"] if act else ["done"]
+
+    def act_probs(self) -> torch.Tensor | None:
+        """pi_hat(.|s) at the ``act_obs`` of the latest ``finish`` (before its step), or None
+        if it was not asked for."""
+        self._wait_for("probs")
+        if "probs" not in self.ready:
+            return None
+        self.ready.discard("probs")
+        return self.probs.clone()
 
     def result(self) -> float:
-        self.pending = 0
-        return self._reply()[0]
+        """The latest step's distillation loss, once the step is done (its weights at rest)."""
+        self._wait_for("done")
+        return self.loss
 
     def optimizer_state(self) -> dict:
-        self._settle()
+        self.settle()
         self._request("get_state")
         try:
             return _from_bytes(self.conn.recv_bytes())
@@ -223,19 +286,20 @@ class PolicyWorker:
             raise self._stopped() from exc
 
     def load_optimizer_state(self, state: dict) -> None:
-        self._settle()
+        self.settle()
         self._request("set_state", _to_bytes(state))
         self._reply()
 
-    def _settle(self) -> None:
-        if self.pending:
-            self.result()
+    def settle(self) -> None:
+        """Wait until the child has answered every request: the weights are at rest."""
+        while self.pending:
+            self._read_one()
 
     def close(self) -> None:
         """Stop the child. The parameters stay on their mapped memory as long as the tensors
         live."""
         try:
-            self._settle()
+            self.settle()
             _send(self.conn, "stop")
         except (PolicyProcessError, OSError):  # already gone
             pass

@@ -54,6 +54,42 @@ def _tree_find(tree, size_pow2, mass):
     return out
 
 
+@nb.njit(cache=True)
+def _refresh_windows(
+    td, episode, size, pos, n_step, eta, eps_p, alpha_p, idx, tree, mins, size_pow2
+):
+    """Re-prioritise every transition whose n-step window contains one of ``idx``: the
+    stored rows j with j <= i < j + N1 for a changed i, each set to (eta max + (1 - eta) mean
+    of |TD| over its window + eps_p) ** alpha_p, the window cut at its episode's end and,
+    once the ring is full, at the write position (``window_td`` in one compiled pass)."""
+    capacity = td.size
+    cand = np.empty(idx.size * n_step, np.int64)
+    k = 0
+    for i in range(idx.size):
+        for o in range(n_step):
+            cand[k] = (idx[i] - o + capacity) % capacity
+            k += 1
+    touched = np.unique(cand)
+    touched = touched[touched < size]
+    full = size >= capacity
+    prio = np.empty(touched.size)
+    for a in range(touched.size):
+        j = touched[a]
+        start = (j - pos + capacity) % capacity
+        top, total, count = 0.0, 0.0, 0
+        for o in range(n_step):
+            w = (j + o) % capacity
+            if w >= size or episode[w] != episode[j]:
+                continue
+            if full and (w - pos + capacity) % capacity < start:
+                continue  # past the write position: older data of another episode
+            top = max(top, td[w])
+            total += td[w]
+            count += 1
+        prio[a] = (eta * top + (1.0 - eta) * total / max(count, 1) + eps_p) ** alpha_p
+    _tree_update(tree, mins, size_pow2, touched, prio)
+
+
 class SumTree:
     """Binary tree of priorities: O(log n) update and proportional sampling, and a parallel
     min tree, so the smallest stored priority (for the importance weights) costs O(1) instead of
@@ -262,13 +298,24 @@ class NStepPrioritizedReplay:
         self.td[idx] = td
         self.max_td = max(self.max_td, float(td.max(initial=0.0)))
         # every transition whose window [j, j + N1) contains a changed one
-        offsets = np.arange(self.n_step)
-        touched = np.unique(((idx[:, None] - offsets[None, :]) % self.capacity).ravel())
-        touched = touched[touched < self.size]
-        self.tree.update(touched, self._priority(self.window_td(touched)))
+        _refresh_windows(
+            self.td,
+            self.episode,
+            self.size,
+            self.pos,
+            self.n_step,
+            self.eta,
+            self.eps_priority,
+            self.alpha_p,
+            np.ascontiguousarray(idx, dtype=np.int64),
+            self.tree.tree,
+            self.tree.mins,
+            self.tree.size_pow2,
+        )
 
     def window_td(self, idx: np.ndarray) -> np.ndarray:
-        """eta * max + (1 - eta) * mean of |TD| over each transition's n-step window."""
+        """eta * max + (1 - eta) * mean of |TD| over each transition's n-step window (the
+        reference for ``update_td``'s compiled refresh, and for inspection)."""
         win = (idx[:, None] + np.arange(self.n_step)[None, :]) % self.capacity
         same = (self.episode[win] == self.episode[idx][:, None]) & (win < self.size)
         same &= ~self._wrapped(idx[:, None], win)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import copy
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -46,6 +47,7 @@ from uavtl_cli.agents.networks import (
     linear_schedule,
 )
 from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
+from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
@@ -53,6 +55,16 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 POLICY_PROCESS_MIN_EPISODES = 1000
 # "0" or "1" in the environment overrides auto (a sweep that runs one job per core sets "0")
 POLICY_PROCESS_ENV = "UAVTL_POLICY_PROCESS"
+
+
+@dataclass
+class Prefetch:
+    """A drawn minibatch and what the update needs of it first (see ``draw_batch``)."""
+
+    batch: Batch
+    both: torch.Tensor  # s, then s'
+    features: torch.Tensor  # the encoded ``both``
+    baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
 
 
 class RobustDDQN(Agent):
@@ -77,6 +89,10 @@ class RobustDDQN(Agent):
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
         self.policy_worker: PolicyWorker | None = None  # started by the first policy update
+        self.next_obs: np.ndarray | None = None  # where the UAV acts next, if the episode goes on
+        self.prefetched: Prefetch | None = None  # the next update's batch, drawn early
+        self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
+        self.policy_loss = float("nan")  # the latest in-process distillation loss
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
@@ -238,33 +254,73 @@ class RobustDDQN(Agent):
         return self.eps
 
     def explore(self, obs: np.ndarray, step: int) -> int:
-        with torch.no_grad():
-            p = self.policy.probs(self.tensor(obs[None]))[0].cpu().numpy().astype(np.float64)
+        probs = self.cached_probs(obs)
+        if probs is None:
+            self.settle()  # the policy process's step must be done before its weights are read
+            with torch.no_grad():
+                probs = self.policy.probs(self.tensor(obs[None]))
+        p = probs[0].cpu().numpy().astype(np.float64)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
 
+    def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:
+        """pi_hat(.|obs) as the latest update computed it ahead, before its policy step (so
+        the policy process can act and step at once), if that update was told this state."""
+        cache, self.act_cache = self.act_cache, None
+        if cache is None or not np.array_equal(cache[0], obs):
+            return None
+        if cache[1] is not None:
+            return cache[1]
+        return self.policy_worker.act_probs() if self.policy_worker is not None else None
+
+    def observe(
+        self, obs, action, cost, constraint, reward, next_obs, terminated, truncated, store=True
+    ):
+        # the update this step triggers acts ahead at next_obs and draws the next batch early,
+        # unless the episode ends here (target copies, evaluations and checkpoints come first)
+        self.next_obs = None if (terminated or truncated) else np.array(next_obs, np.float32)
+        return super().observe(
+            obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
+        )
+
+    def settle(self) -> None:
+        """Let the policy process finish what it was asked (no-op without one)."""
+        if self.policy_worker is not None:
+            self.policy_worker.settle()
+
     def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
+        self.settle()
         return self.policy(obs)
 
     # -- learning ------------------------------------------------------------------------
-    def learn(self) -> dict:
+    def draw_batch(self, train_policy: bool) -> Prefetch:
+        """A prioritised minibatch, encoded once for every network (s, then s'), and pi_B on
+        it: computed here, or started in the policy process."""
         b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
-        obs, nxt = self.tensor(b.obs), self.tensor(b.next_obs)
+        both = self.tensor(np.concatenate([b.obs, b.next_obs]))
+        with torch.no_grad():
+            feat = self.q_c.encode(both)
+            worker = self._policy_worker(feat) if train_policy else None
+            if worker is not None:  # pi_B and the policy's forward run in the other process
+                worker.begin(feat, len(b.idx))
+                pi_b = None
+            else:
+                pi_b = self.policy_target.head_probs(feat).double()  # at s and s'
+        return Prefetch(b, both, feat, pi_b)
+
+    def learn(self) -> dict:
+        train_policy = self.episode >= self.cfg["robust"]["policy_warmup_episodes"]
+        pre, self.prefetched = self.prefetched, None
+        if pre is None:
+            pre = self.draw_batch(train_policy)
+        b, both, feat, pi_b = pre.batch, pre.both, pre.features, pre.baseline
+        worker = self.policy_worker if pi_b is None else None
+        n = len(b.idx)
         act = torch.as_tensor(b.action, device=self.device)
         eps = self.tensor(b.eps).double()
         keep = self.tensor(b.discount * (1.0 - b.done))
         keep_d = self.tensor(b.discount_d * (1.0 - b.done))
-        n = obs.shape[0]
-        train_policy = self.episode >= self.cfg["robust"]["policy_warmup_episodes"]
+        f_obs, f_nxt = feat[:n], feat[n:]
         with torch.no_grad():
-            both = torch.cat([obs, nxt])
-            # Every network shares the fixed position encoding: encode the batch once.
-            feat = self.q_c.encode(both)
-            f_obs, f_nxt = feat[:n], feat[n:]
-            worker = self._policy_worker(feat) if train_policy else None
-            if worker is not None:  # pi_B and the policy's forward run in the other process
-                worker.begin(feat, n)
-            else:
-                pi_b = self.policy_target.head_probs(feat).double()  # at s and s'
             prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
             prior_next = prior[n:] if torch.is_tensor(prior) else 0
         # The online networks at s (trained) and s' (choosing pi*(.|s')) in one forward pass.
@@ -290,7 +346,7 @@ class RobustDDQN(Agent):
                 torch.cat([eps, eps]),
             )
             target_pi, pi_next = pi_star[:n], pi_star[n:].float()
-            q_c_next_target = self.cost_q(nxt, target=True, prior=prior_next, features=f_nxt)
+            q_c_next_target = self.cost_q(both[n:], target=True, prior=prior_next, features=f_nxt)
             q_d_next_target = self.constraint_q(f_nxt, target=True)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
             y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
@@ -301,26 +357,43 @@ class RobustDDQN(Agent):
             delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
             sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
         q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
+        # The next action's distribution comes from the weights before this policy step, so
+        # that the policy process can hand it over and step while this process goes on.
+        act_obs = (
+            self.tensor(self.next_obs[None]) if train_policy and self.next_obs is not None else None
+        )
+        if train_policy:
+            self._anneal_lr(self.policy_opt, "policy_lr")
         if worker is not None:
             # the policy's step runs in the other process while this one updates the Q networks
-            self._anneal_lr(self.policy_opt, "policy_lr")
-            worker.finish(target_pi.float(), self.policy_opt.param_groups[0]["lr"])
+            worker.finish(target_pi.float(), self.policy_opt.param_groups[0]["lr"], act_obs)
+            if act_obs is not None:
+                self.act_cache = (self.next_obs, None)  # the worker holds the probabilities
+        elif train_policy:
+            if act_obs is not None:
+                with torch.no_grad():
+                    self.act_cache = (self.next_obs, self.policy.probs(act_obs))
+            policy_loss = distillation_loss(target_pi.float(), self.policy.head_log_probs(f_obs))
+            self.policy_opt.zero_grad()
+            policy_loss.backward()
+            self.policy_opt.step()
+            self.policy_loss = policy_loss.item()
         self._anneal_lr(self.q_opt, "q_lr")
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()
         self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
+        if self.next_obs is not None and self.cfg["train_every"] == 1:
+            # the episode goes on and the next step learns: draw its batch now (the policy
+            # process starts on it as soon as this step is done)
+            self.prefetched = self.draw_batch(train_policy)
+        return {"q_loss": q_loss.item()}
 
-        if not train_policy:
-            return {"q_loss": q_loss.item()}
-        if worker is not None:
-            return {"q_loss": q_loss.item(), "policy_loss": worker.result()}
-        policy_loss = distillation_loss(target_pi.float(), self.policy.head_log_probs(f_obs))
-        self._anneal_lr(self.policy_opt, "policy_lr")
-        self.policy_opt.zero_grad()
-        policy_loss.backward()
-        self.policy_opt.step()
-        return {"q_loss": q_loss.item(), "policy_loss": policy_loss.item()}
+    def latest_policy_loss(self) -> float:
+        """The distillation loss of the latest update (waits for the policy process)."""
+        if self.policy_worker is not None:
+            return self.policy_worker.result()
+        return self.policy_loss
 
     # -- the policy step's process (agents/policy_worker.py) -------------------------------
     def wants_policy_process(self) -> bool:
@@ -355,6 +428,7 @@ class RobustDDQN(Agent):
                 max(2 * self.cfg["batch_size"], features.shape[0]),
                 features.shape[1],
                 self.n_actions,
+                self.obs_dim,
             )
         return self.policy_worker
 
@@ -364,6 +438,8 @@ class RobustDDQN(Agent):
         return super().state_dict()
 
     def load_state_dict(self, state: dict) -> None:
+        self.settle()  # no step of the policy process may write the weights under the load
+        self.act_cache = self.prefetched = None  # drawn from the weights being replaced
         super().load_state_dict(state)
         if self.policy_worker is not None:
             self.policy_worker.load_optimizer_state(self.policy_opt.state_dict())
@@ -371,6 +447,7 @@ class RobustDDQN(Agent):
     def close(self) -> None:
         """Stop the policy process, keeping its Adam state here (a later update starts a new
         one from it)."""
+        self.act_cache = self.prefetched = None  # both may refer to the child's buffers
         if self.policy_worker is None:
             return
         try:
@@ -398,6 +475,8 @@ class RobustDDQN(Agent):
 
     def end_episode(self) -> None:
         super().end_episode()
+        self.settle()  # the weights at rest for the target copies (and whatever comes next)
+        self.act_cache = self.prefetched = None  # drawn only while an episode goes on
         rc = self.cfg["robust"]
         if self.episode % rc["policy_target_every"] == 0:
             self.policy_target.load_state_dict(self.policy.state_dict())
