@@ -31,9 +31,11 @@ that still explores).
 from __future__ import annotations
 
 import copy
+import math
 import os
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -65,6 +67,28 @@ class Prefetch:
     both: torch.Tensor  # s, then s'
     features: torch.Tensor  # the encoded ``both``
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
+
+
+@nb.njit(cache=True)
+def _free_space_cost(pos, moves, step, area, gx, gy, half, caps, s0, s1, move_penalty):
+    """``RobustDDQN.free_space_cost`` for every row of ``pos`` and every move, compiled: it
+    runs on each update's 64 rows, where some twenty NumPy calls cost 0.1 ms."""
+    n, n_moves = pos.shape[0], moves.shape[0]
+    out = np.empty((n, n_moves))
+    top = area - 1e-6
+    for i in range(n):
+        for a in range(n_moves):
+            x = min(max(pos[i, 0] + step * moves[a, 0], 0.0), top)
+            y = min(max(pos[i, 1] + step * moves[a, 1], 0.0), top)
+            dx = max(abs(x - gx) - half, 0.0)
+            dy = max(abs(y - gy) - half, 0.0)
+            k = math.ceil(dx / step) + math.ceil(dy / step)  # moves still needed after a
+            dist = math.hypot(x - gx, y - gy)
+            big_k = int(min(k, caps[i]))
+            m = int(min(max(math.ceil(dist / step) - 1.0, 0.0), big_k))
+            later = move_penalty * s0[big_k] + (dist * s0[m] - step * s1[m]) / area
+            out[i, a] = move_penalty + dist / area + later
+    return out
 
 
 class RobustDDQN(Agent):
@@ -173,18 +197,25 @@ class RobustDDQN(Agent):
         per update on every sample and action. ``steps_left`` ((n,) moves left after this
         one, for a time-aware agent whose episode ends at N_max) caps K further."""
         w = self.world
-        nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
-        nxt = np.clip(nxt, 0.0, w.area_m - 1e-6)
-        dx = np.maximum(np.abs(nxt[..., 0] - w.goal_m[0]) - w.goal_half_width_m, 0.0)
-        dy = np.maximum(np.abs(nxt[..., 1] - w.goal_m[1]) - w.goal_half_width_m, 0.0)
-        k = np.ceil(dx / w.step_m) + np.ceil(dy / w.step_m)  # moves still needed after a
-        dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
+        pos_m = np.ascontiguousarray(pos_m, dtype=np.float64).reshape(-1, 2)
+        if steps_left is None:
+            caps = np.full(len(pos_m), float(w.max_steps))
+        else:
+            caps = np.ascontiguousarray(steps_left, dtype=np.float64).reshape(-1)
         s0, s1 = self.discount_tables
-        cap = w.max_steps if steps_left is None else np.asarray(steps_left)[:, None]
-        big_k = np.minimum(k, cap).astype(np.int64)
-        m = np.clip(np.ceil(dist / w.step_m) - 1, 0, big_k).astype(np.int64)
-        later = w.move_penalty * s0[big_k] + (dist * s0[m] - w.step_m * s1[m]) / w.area_m
-        return w.move_penalty + dist / w.area_m + later
+        return _free_space_cost(
+            pos_m,
+            np.ascontiguousarray(w.moves, dtype=np.float64),
+            float(w.step_m),
+            float(w.area_m),
+            float(w.goal_m[0]),
+            float(w.goal_m[1]),
+            float(w.goal_half_width_m),
+            caps,
+            s0,
+            s1,
+            float(w.move_penalty),
+        )
 
     def _discount_tables(self) -> tuple[np.ndarray, np.ndarray]:
         """S0[j] = sum_{t=1}^{j} g^t and S1[j] = sum_{t=1}^{j} t g^t for j = 0 .. N_max."""
