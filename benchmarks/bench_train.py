@@ -96,6 +96,14 @@ def main() -> None:
                 prof.disable()
     if prof:
         pstats.Stats(prof).sort_stats("tottime").print_stats(12)
+    # Whole training steps (act, simulate, store, learn) as the training loop runs them: inside
+    # an episode the policy process acts ahead and overlaps its step with the parent's acting
+    # and sampling, which ``learn`` alone does not show.
+    loops = {label: TrainingSteps(world, agent) for label, agent in agents.items()}
+    step_rounds = {label: [] for label in agents}
+    for _ in range(4):
+        for label, loop in loops.items():
+            step_rounds[label].append(loop.run(max(1, args.updates // 4)))
     rng = np.random.default_rng(1)
     obs = rng.uniform(0.0, 1.0, 2).astype(np.float32)
     for label, agent in agents.items():
@@ -110,11 +118,12 @@ def main() -> None:
                 f"robust   policy network alone (pi_B at s and s', distillation forward, backward "
                 f"and Adam): {part:.2f} ms = {part / (learn * 1e3):.0%} of the update"
             )
-        steps = 5000 * 60  # 5000 episodes of about 60 steps (measured on highrise runs)
+        steps = 5000 * 63  # 5000 episodes of about 63 steps (highrise runs: 315,471)
+        step = float(np.median(step_rounds[label]))
         print(
             f"{label:<15} {1 / learn:7.0f} updates/s ({learn * 1e3:.2f} ms, {learn / ref:.1f}x the "
-            f"reference) + acting {act * 1e3:.2f} ms -> a 5000-episode run of ~{steps} steps "
-            f"needs about {steps * (learn + act) / 60:.0f} min"
+            f"reference) + acting {act * 1e3:.2f} ms; a whole training step {step * 1e3:.2f} ms "
+            f"-> a 5000-episode run of ~{steps} steps needs about {steps * step / 60:.0f} min"
         )
     twin = [a / b for a, b in zip(rounds["robust"], rounds["robust, one Q_D"], strict=True)]
     print(f"twin Q_D (the default) / one Q_D per update: {', '.join(f'{r:.2f}' for r in twin)}")
@@ -122,6 +131,11 @@ def main() -> None:
     print(
         "in-process / policy process (the default on 2+ cores) per update: "
         f"{', '.join(f'{r:.2f}' for r in split)}"
+    )
+    whole = step_rounds["robust"], step_rounds["robust, policy process"]
+    print(
+        "in-process / policy process per whole training step: "
+        f"{', '.join(f'{a / b:.2f}' for a, b in zip(*whole, strict=True))}"
     )
     for agent in agents.values():
         agent.close()
@@ -161,6 +175,45 @@ def filled_agent(world, cfg: dict):
     for _ in range(20):
         agent.learn()
     return agent
+
+
+class TrainingSteps:
+    """The training loop's step for one agent (``Trainer.run_episode`` without the logs):
+    explore, step the simulator, observe (store and learn), with episode ends."""
+
+    def __init__(self, world, agent):
+        from uavtl_cli.sim.core import UAVBatch
+
+        self.world, self.agent = world, agent
+        self.batch = UAVBatch(world, 1)
+        self.rng = np.random.default_rng(2)
+        self.obs = None
+
+    def run(self, steps: int) -> float:
+        """Seconds per step over ``steps`` steps."""
+        agent, batch = self.agent, self.batch
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            if self.obs is None or batch.done[0]:
+                if self.obs is not None:
+                    agent.end_episode()
+                self.obs = batch.reset(self.rng.uniform(0, self.world.area_m, (1, 2)))[0]
+                agent.begin_episode(self.obs)
+            a = agent.explore(self.obs, int(batch.steps[0]))
+            out = batch.step(np.array([a]))
+            nxt = out.observation[0].copy()
+            agent.observe(
+                self.obs,
+                a,
+                out.cost[0],
+                out.constraint_cost[0],
+                out.reward[0],
+                nxt,
+                bool(out.terminated[0]),
+                bool(out.truncated[0]),
+            )
+            self.obs = nxt
+        return (time.perf_counter() - t0) / steps
 
 
 def policy_part_ms(agent, updates: int) -> float:
