@@ -162,6 +162,9 @@ def test_run_folder_contents(tmp_path, world):
     assert {"uavtl", "torch", "numpy", "numba", "python", "cpu", "torch_cpu_capability"} <= set(
         meta["versions"]
     )
+    # tests run from the checkout: the commit is recorded (None only without git)
+    commit = meta["versions"]["git_commit"]
+    assert commit is None or len(commit.removesuffix("+dirty")) == 40
     with (run / "metrics" / "episodes.csv").open() as f:
         assert next(csv.reader(f)) == EPISODE_COLUMNS
     final = json.loads((run / "final_eval.json").read_text())["rows"][0]

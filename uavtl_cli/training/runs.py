@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import platform
 import re
+import subprocess
 import sys
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -121,7 +122,36 @@ def versions() -> dict:
         # kernels by instruction set, so another CPU may round differently (docs/training.md).
         "cpu": cpu_model(),
         "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        # the code itself, when it runs from a git checkout: one package version spans many
+        # commits whose numerics differ (docs/training.md)
+        "git_commit": git_commit(),
     }
+
+
+def git_commit() -> str | None:
+    """The commit of the checkout the package runs from ("+dirty" with uncommitted changes),
+    or None (an installed wheel, no git)."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 def cpu_model() -> str:
