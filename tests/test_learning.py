@@ -72,7 +72,8 @@ def test_agents_end_well_above_random(baselines, trained, algo):
     reason="issue 4: after 200 episodes on this map (budget 2) the robust agent still breaks "
     "the budget in 18.5-21.5 % of the evaluation episodes (seeds 0-2, the twins and annealed "
     "rates; at 150 episodes 21-25 % with one Q_D, 18.5-50 % with the twins; greedy: 50 %): the "
-    "CMDP bounds the mean number of failures, which lets a mean of 2 put many episodes over 2",
+    "CMDP bounds the mean number of failures, which lets a mean of 2 put many episodes over 2 "
+    "(the figures measured before the change of order of 2026-12-18)",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
