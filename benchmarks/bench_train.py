@@ -14,6 +14,7 @@ import argparse
 import cProfile
 import pstats
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -40,6 +41,7 @@ def main() -> None:
     from _common import machine, peak_rss_mib
 
     from uavtl_cli.config.training import resolve_training
+    from uavtl_cli.sim.core import UAVBatch
     from uavtl_cli.sim.env import load_world
 
     torch.set_num_threads(args.threads)
@@ -79,7 +81,11 @@ def main() -> None:
         ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}, **off}),
         ("dueling", {"algo": "dueling"}),
     )
-    agents = {label: filled_agent(world, resolve_training(cfg)) for label, cfg in variants}
+    trainers = {
+        label: filled_trainer(world, resolve_training({**cfg, "torch_threads": args.threads}))
+        for label, cfg in variants
+    }
+    agents = {label: trainer.agent for label, trainer in trainers.items()}
     # Rounds alternate the variants, so that a load change on the shared machine hits them all
     # alike (the twin / one-Q_D ratio is a 10 % effect); the median round is reported.
     rounds = {label: [] for label in agents}
@@ -99,11 +105,11 @@ def main() -> None:
     # Whole training steps (act, simulate, store, learn) as the training loop runs them: inside
     # an episode the policy process acts ahead and overlaps its step with the parent's acting
     # and sampling, which ``learn`` alone does not show.
-    loops = {label: TrainingSteps(world, agent) for label, agent in agents.items()}
+    batch = UAVBatch(world, 1)
     step_rounds = {label: [] for label in agents}
     for _ in range(4):
-        for label, loop in loops.items():
-            step_rounds[label].append(loop.run(max(1, args.updates // 4)))
+        for label, trainer in trainers.items():
+            step_rounds[label].append(seconds_per_step(trainer, batch, max(1, args.updates // 4)))
     rng = np.random.default_rng(1)
     obs = rng.uniform(0.0, 1.0, 2).astype(np.float32)
     for label, agent in agents.items():
@@ -142,78 +148,34 @@ def main() -> None:
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 
-def filled_agent(world, cfg: dict):
-    """An agent whose replay holds 5000 real transitions of its behaviour policy, warmed up."""
+def filled_trainer(world, cfg: dict):
+    """A ``Trainer`` (its folder is never written) whose agent's replay holds 5000 real
+    transitions of its behaviour policy, stored by the training loop's own episodes, warmed up
+    by 20 updates."""
     from uavtl_cli.sim.core import UAVBatch
-    from uavtl_cli.training.loop import make_agent
+    from uavtl_cli.training.loop import Trainer
+    from uavtl_cli.training.runs import RunDir
 
-    agent = make_agent(cfg, world, "cpu")
-    rng = np.random.default_rng(0)
-    batch = UAVBatch(world, 1)
-    filled = 0
-    while filled < 5000:
-        obs = batch.reset(rng.uniform(0, world.area_m, (1, 2)))[0]
-        agent.begin_episode(obs)
-        while not batch.done[0]:
-            a = agent.explore(obs, 0)
-            out = batch.step(np.array([a]))
-            nxt = out.observation[0].copy()
-            agent.replay.add_step(
-                obs,
-                a,
-                out.cost[0],
-                out.constraint_cost[0],
-                out.reward[0],
-                nxt,
-                bool(out.terminated[0]),
-                bool(out.truncated[0]),
-                agent.episode_eps(),
-                0,
-            )
-            obs = nxt
-            filled += 1
+    unused = RunDir(Path(tempfile.gettempdir()) / "uavtl-bench-unused-run")
+    trainer = Trainer(unused, {**cfg, "learning_starts": 10**9}, world, {"episodes": 40, "seed": 1})
+    agent, batch = trainer.agent, UAVBatch(world, 1)
+    while agent.replay.size < 5000:
+        trainer.run_episode(batch)
+        agent.end_episode()
+    agent.cfg = trainer.cfg = cfg  # learning from here on
     for _ in range(20):
         agent.learn()
-    return agent
+    return trainer
 
 
-class TrainingSteps:
-    """The training loop's step for one agent (``Trainer.run_episode`` without the logs):
-    explore, step the simulator, observe (store and learn), with episode ends."""
-
-    def __init__(self, world, agent):
-        from uavtl_cli.sim.core import UAVBatch
-
-        self.world, self.agent = world, agent
-        self.batch = UAVBatch(world, 1)
-        self.rng = np.random.default_rng(2)
-        self.obs = None
-
-    def run(self, steps: int) -> float:
-        """Seconds per step over ``steps`` steps."""
-        agent, batch = self.agent, self.batch
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            if self.obs is None or batch.done[0]:
-                if self.obs is not None:
-                    agent.end_episode()
-                self.obs = batch.reset(self.rng.uniform(0, self.world.area_m, (1, 2)))[0]
-                agent.begin_episode(self.obs)
-            a = agent.explore(self.obs, int(batch.steps[0]))
-            out = batch.step(np.array([a]))
-            nxt = out.observation[0].copy()
-            agent.observe(
-                self.obs,
-                a,
-                out.cost[0],
-                out.constraint_cost[0],
-                out.reward[0],
-                nxt,
-                bool(out.terminated[0]),
-                bool(out.truncated[0]),
-            )
-            self.obs = nxt
-        return (time.perf_counter() - t0) / steps
+def seconds_per_step(trainer, batch, steps: int) -> float:
+    """Whole episodes of the training loop (act, simulate, store, learn), at least ``steps``
+    steps: inside an episode the policy process overlaps its step with the acting."""
+    t0, done = time.perf_counter(), 0
+    while done < steps:
+        done += trainer.run_episode(batch)["steps"]
+        trainer.agent.end_episode()
+    return (time.perf_counter() - t0) / done
 
 
 def policy_part_ms(agent, updates: int) -> float:
