@@ -225,3 +225,48 @@ def test_cosine_schedule_follows_half_a_cosine_to_the_end_rates():
             assert group["lr"] == pytest.approx(1e-6 + (1e-4 - 1e-6) * half)
     with pytest.raises(BadInputError):
         resolve_training({"algo": "robust", "robust": {"lr_schedule": "step"}})
+
+
+def test_failure_cost_prices_each_failure_into_the_robust_cost():
+    """robust.failure_cost = lambda stores c + lambda d as the cost Q_C learns; the constraint
+    cost d itself is unchanged, and lambda = 0 (the paper) stores c alone."""
+    from uavtl_cli.sim.core import UAVBatch
+
+    failure = np.zeros((10, 10), np.uint8)
+    failure[2:8, 2:8] = 1
+    world = make_world(failure=failure, budget=2)
+    stored = {}
+    for lam in (0.0, 1.5):
+        cfg = resolve_training(
+            {
+                **SMALL,
+                "algo": "robust",
+                "n_step": 1,
+                "learning_starts": 10_000,
+                "robust": {**SMALL["robust"], "failure_cost": lam},
+            }
+        )
+        agent = make_agent(cfg, world, "cpu")
+        rng = np.random.default_rng(3)
+        batch = UAVBatch(world, 1)
+        obs = batch.reset(np.array([[5.0, 5.0]]))[0]
+        agent.begin_episode(obs)
+        costs, fails = [], []
+        while not batch.done[0]:
+            o = batch.step(np.array([int(rng.integers(world.n_actions))]))
+            nxt = o.observation[0].copy()
+            agent.observe(
+                obs, 0, o.cost[0], o.constraint_cost[0], o.reward[0], nxt,
+                bool(o.terminated[0]), bool(o.truncated[0]),
+            )  # fmt: skip
+            costs.append(float(o.cost[0]))
+            fails.append(float(o.constraint_cost[0]))
+            obs = nxt
+        n = agent.replay.size
+        stored[lam] = (agent.replay.cost[:n].copy(), agent.replay.constraint[:n].copy())
+        assert n == len(costs) and sum(fails) > 0  # the flight met failures
+    np.testing.assert_allclose(stored[0.0][0], costs)
+    np.testing.assert_allclose(stored[1.5][0], np.add(costs, 1.5 * np.asarray(fails)))
+    np.testing.assert_array_equal(stored[1.5][1], stored[0.0][1])
+    with pytest.raises(BadInputError):
+        resolve_training({"robust": {"failure_cost": -1.0}})

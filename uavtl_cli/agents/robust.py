@@ -135,6 +135,11 @@ class RobustDDQN(Agent):
             self.q_d2_target = copy.deepcopy(self.q_d2)
 
     @property
+    def failure_cost(self) -> float:
+        # configs made before the key existed priced failures only in the constraint
+        return float(self.cfg["robust"].get("failure_cost", 0.0))
+
+    @property
     def twin_constraint(self) -> bool:
         # configs made before the key existed trained one Q_D
         return bool(self.cfg["robust"].get("twin_constraint", False))
@@ -309,6 +314,7 @@ class RobustDDQN(Agent):
         # the update this step triggers acts ahead at next_obs and draws the next batch early,
         # unless the episode ends here (target copies, evaluations and checkpoints come first)
         self.next_obs = None if (terminated or truncated) else np.array(next_obs, np.float32)
+        cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
         )

@@ -129,6 +129,14 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             1.0,
         ),
+        "failure_cost": Field(
+            "float",
+            0.0,
+            "lambda: the robust agent's cost is c + lambda d, so failures are priced in the "
+            "objective as well as bounded by the constraint (0 = the paper: failures only in "
+            "the constraint; 1 = the dueling agent's reward, spec 6)",
+            0.0,
+        ),
         "constraint_discount": Field(
             "float",
             1.0,
