@@ -125,6 +125,38 @@ def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(worl
     agents[1].close()
 
 
+def test_without_acting_ahead_the_action_comes_from_the_stepped_policy(world):  # noqa: F811
+    """robust.act_ahead = false restores the earlier order: nothing is drawn ahead, each action
+    comes from the policy after the previous update's step, and both modes still agree."""
+    w, _ = world
+    agents = [_filled_agent(w, mode) for mode in ("off", "on")]
+    for agent in agents:
+        agent.cfg = {
+            **agent.cfg,
+            "learning_starts": 1,
+            "robust": {**agent.cfg["robust"], "act_ahead": False},
+        }
+    obs = np.array([0.21, 0.37], np.float32)
+    for step in range(40):
+        nxt = np.clip(obs + np.float32(0.01) * (step % 3 - 1), 0.0, 1.0).astype(np.float32)
+        actions = []
+        for agent in agents:
+            agent.settle()
+            with torch.no_grad():
+                expected = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+            state = agent.rng.bit_generator.state
+            actions.append(agent.explore(obs, step))
+            agent.rng.bit_generator.state = state  # the same draw from the current weights
+            assert actions[-1] == int(agent.rng.choice(4, p=expected / expected.sum()))
+            agent.observe(obs, actions[-1], 0.7, float(step % 2), -1.7, nxt, False, False)
+            assert agent.prefetched is None and agent.act_cache is None
+        assert actions[0] == actions[1]
+        assert agents[0].latest_policy_loss() == agents[1].latest_policy_loss()
+        obs = nxt
+    _assert_same_state(agents[0].state_dict(), agents[1].state_dict())
+    agents[1].close()
+
+
 def test_a_running_policy_process_takes_a_loaded_state(world):  # noqa: F811
     """load_state_dict while the child runs: it gets the loaded Adam state, and the shared
     parameters take the loaded weights in place."""

@@ -135,6 +135,11 @@ class RobustDDQN(Agent):
             self.q_d2_target = copy.deepcopy(self.q_d2)
 
     @property
+    def act_ahead(self) -> bool:
+        # configs made before the key existed: the order of the code of then (ahead)
+        return bool(self.cfg["robust"].get("act_ahead", True))
+
+    @property
     def failure_cost(self) -> float:
         # configs made before the key existed priced failures only in the constraint
         return float(self.cfg["robust"].get("failure_cost", 0.0))
@@ -397,7 +402,9 @@ class RobustDDQN(Agent):
         # The next action's distribution comes from the weights before this policy step, so
         # that the policy process can hand it over and step while this process goes on.
         act_obs = (
-            self.tensor(self.next_obs[None]) if train_policy and self.next_obs is not None else None
+            self.tensor(self.next_obs[None])
+            if train_policy and self.next_obs is not None and self.act_ahead
+            else None
         )
         if train_policy:
             self._anneal_lr(self.policy_opt, "policy_lr")
@@ -420,7 +427,7 @@ class RobustDDQN(Agent):
         q_loss.backward()
         self.q_opt.step()
         self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
-        if self.next_obs is not None and self.cfg["train_every"] == 1:
+        if self.next_obs is not None and self.cfg["train_every"] == 1 and self.act_ahead:
             # the episode goes on and the next step learns: draw its batch now (the policy
             # process starts on it as soon as this step is done)
             self.prefetched = self.draw_batch(train_policy)

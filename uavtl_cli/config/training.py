@@ -129,6 +129,14 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             1.0,
         ),
+        "act_ahead": Field(
+            "bool",
+            True,
+            "inside an episode the update draws the next action from the policy before its own "
+            "step, and the next minibatch before the next transition is stored, so the policy "
+            "process overlaps the parent (about 1.7x faster); false = the order of Chow et al. "
+            "and of uavtl before 2026-12-18 (act after the step, sample after storing)",
+        ),
         "failure_cost": Field(
             "float",
             0.0,
