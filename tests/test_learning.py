@@ -73,7 +73,8 @@ def test_agents_end_well_above_random(baselines, trained, algo):
     "the budget in 18.5-21.5 % of the evaluation episodes (seeds 0-2, the twins and annealed "
     "rates; at 150 episodes 21-25 % with one Q_D, 18.5-50 % with the twins; greedy: 50 %): the "
     "CMDP bounds the mean number of failures, which lets a mean of 2 put many episodes over 2 "
-    "(the figures measured before the change of order of 2026-12-18)",
+    "(the figures measured before the change of order of 2026-12-18; with the failures "
+    "priced in the cost, robust.failure_cost = 1, the default since then: 17-21.5 %)",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines

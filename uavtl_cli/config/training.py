@@ -139,10 +139,10 @@ TRAIN_SCHEMA: Schema = {
         ),
         "failure_cost": Field(
             "float",
-            0.0,
+            1.0,
             "lambda: the robust agent's cost is c + lambda d, so failures are priced in the "
-            "objective as well as bounded by the constraint (0 = the paper: failures only in "
-            "the constraint; 1 = the dueling agent's reward, spec 6)",
+            "objective as well as bounded by the constraint (1 = the dueling agent's reward, "
+            "spec 6; 0 = the paper: failures only in the constraint)",
             0.0,
         ),
         "constraint_discount": Field(
