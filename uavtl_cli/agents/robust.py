@@ -113,7 +113,7 @@ class RobustDDQN(Agent):
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
         self.policy_worker: PolicyWorker | None = None  # started by the first policy update
-        self.next_obs: np.ndarray | None = None  # where the UAV acts next, if the episode goes on
+        self.next_obs: np.ndarray | None = None  # where the UAV acts next, if acting ahead
         self.prefetched: Prefetch | None = None  # the next update's batch, drawn early
         self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
         self.policy_loss = float("nan")  # the latest in-process distillation loss
@@ -318,7 +318,9 @@ class RobustDDQN(Agent):
     ):
         # the update this step triggers acts ahead at next_obs and draws the next batch early,
         # unless the episode ends here (target copies, evaluations and checkpoints come first)
-        self.next_obs = None if (terminated or truncated) else np.array(next_obs, np.float32)
+        # or the config keeps the earlier order
+        ahead = self.act_ahead and not (terminated or truncated)
+        self.next_obs = np.array(next_obs, np.float32) if ahead else None
         cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
@@ -402,9 +404,7 @@ class RobustDDQN(Agent):
         # The next action's distribution comes from the weights before this policy step, so
         # that the policy process can hand it over and step while this process goes on.
         act_obs = (
-            self.tensor(self.next_obs[None])
-            if train_policy and self.next_obs is not None and self.act_ahead
-            else None
+            self.tensor(self.next_obs[None]) if train_policy and self.next_obs is not None else None
         )
         if train_policy:
             self._anneal_lr(self.policy_opt, "policy_lr")
@@ -427,7 +427,7 @@ class RobustDDQN(Agent):
         q_loss.backward()
         self.q_opt.step()
         self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
-        if self.next_obs is not None and self.cfg["train_every"] == 1 and self.act_ahead:
+        if self.next_obs is not None and self.cfg["train_every"] == 1:
             # the episode goes on and the next step learns: draw its batch now (the policy
             # process starts on it as soon as this step is done)
             self.prefetched = self.draw_batch(train_policy)
