@@ -270,3 +270,85 @@ def test_failure_cost_prices_each_failure_into_the_robust_cost():
     np.testing.assert_array_equal(stored[1.5][1], stored[0.0][1])
     with pytest.raises(BadInputError):
         resolve_training({"robust": {"failure_cost": -1.0}})
+
+
+def _lattice_moves_to_goal(world, pos_m):
+    """Brute force: breadth-first search over the lattice in free space (clipped moves) from
+    each move's target to the goal region; the moves needed (n, A)."""
+    w = world
+    in_goal = lambda q: (  # noqa: E731
+        abs(q[0] - w.goal_m[0]) <= w.goal_half_width_m
+        and abs(q[1] - w.goal_m[1]) <= w.goal_half_width_m
+    )
+    out = np.zeros((len(pos_m), len(w.moves)))
+    for i, p in enumerate(pos_m):
+        for a, move in enumerate(w.moves):
+            start = tuple(np.clip(p + w.step_m * move, 0.0, w.area_m - 1e-6))
+            frontier, seen, depth = [start], {start}, 0
+            while not any(in_goal(q) for q in frontier):
+                nxt = []
+                for q in frontier:
+                    for m in w.moves:
+                        r = tuple(np.clip(np.add(q, w.step_m * m), 0.0, w.area_m - 1e-6))
+                        if r not in seen:
+                            seen.add(r)
+                            nxt.append(r)
+                frontier, depth = nxt, depth + 1
+            out[i, a] = depth
+    return out
+
+
+def test_timeout_cost_needs_the_clock_and_prices_only_a_late_arrival():
+    """robust.timeout_cost = P (time-aware agents only): the prior adds alpha^left P to the
+    moves from which even the shortest path cannot arrive in the ``left`` moves still left, and
+    a flight that stops at N_max short of the goal stores alpha times its free-space cost-to-go
+    plus P on its last move; every other stored cost is c as before."""
+    from uavtl_cli.sim.core import UAVBatch
+
+    with pytest.raises(BadInputError, match="observe_time"):
+        resolve_training({"robust": {"timeout_cost": 5.0}})
+    world = make_world(n=12, cell=10.0, goal=(85.0, 85.0), half=10.0, max_steps=12)
+    cfg = resolve_training(
+        {
+            **SMALL,
+            "algo": "robust",
+            "observe_time": True,
+            "n_step": 1,
+            "learning_starts": 10_000,
+            "robust": {**SMALL["robust"], "timeout_cost": 4.0, "failure_cost": 0.0},
+        }
+    )
+    agent = make_agent(cfg, world, "cpu")
+    rng = np.random.default_rng(1)
+    pos = rng.uniform(0.0, world.area_m, (40, 2))
+    needed = _lattice_moves_to_goal(world, pos)
+    np.testing.assert_array_equal(agent.moves_needed(pos), needed)
+    g = cfg["discount"]
+    lates = []
+    for step in (0, 5, 11):  # 11 moves left after this one, 6, none
+        x = agent.features(pos / world.area_m, step).astype(np.float64)
+        left = world.max_steps - step - 1
+        late = needed > left
+        expected = agent.free_space_cost(pos) + late * 4.0 * g**left
+        np.testing.assert_allclose(agent.free_space_cost_at(x), expected, rtol=1e-6)
+        lates.append(late.mean())
+    assert 0 < lates[0] < lates[1] < lates[2] < 1  # the later, the more moves cannot make it
+    # a flight that keeps bumping into the corner never arrives: only its last move pays
+    batch = UAVBatch(world, 1)
+    obs = agent.features(batch.reset(np.array([[5.0, 5.0]])), batch.steps)[0]
+    agent.begin_episode(obs)
+    costs = []
+    while not batch.done[0]:
+        o = batch.step(np.array([1]))  # -x into the wall: the step is spent
+        nxt = agent.features(o.observation, batch.steps)[0].copy()
+        agent.observe(
+            obs, 1, o.cost[0], o.constraint_cost[0], o.reward[0], nxt,
+            bool(o.terminated[0]), bool(o.truncated[0]),
+        )  # fmt: skip
+        costs.append(float(o.cost[0]))
+        obs = nxt
+    stored = agent.replay.cost[: agent.replay.size]
+    assert len(stored) == world.max_steps and not batch.reached_goal[0]
+    np.testing.assert_allclose(stored[:-1], costs[:-1], rtol=1e-6)
+    rest = agent.free_space_cost(np.array([[5.0, 5.0]])).min()
+    np.testing.assert_allclose(stored[-1], costs[-1] + g * rest + 4.0, rtol=1e-6)

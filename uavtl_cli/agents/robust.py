@@ -145,6 +145,11 @@ class RobustDDQN(Agent):
         return float(self.cfg["robust"].get("failure_cost", 0.0))
 
     @property
+    def timeout_cost(self) -> float:
+        # configs made before the key existed: no terminal cost
+        return float(self.cfg["robust"].get("timeout_cost", 0.0))
+
+    @property
     def twin_constraint(self) -> bool:
         # configs made before the key existed trained one Q_D
         return bool(self.cfg["robust"].get("twin_constraint", False))
@@ -241,8 +246,31 @@ class RobustDDQN(Agent):
         return torch.as_tensor(cost, dtype=obs.dtype, device=obs.device)
 
     def free_space_cost_at(self, x: np.ndarray) -> np.ndarray:
-        """``free_space_cost`` at network inputs ``x`` (see ``features``)."""
-        return self.free_space_cost(x[:, :2] * self.world.area_m, self.steps_left(x))
+        """``free_space_cost`` at network inputs ``x`` (see ``features``). With a timeout cost
+        the flight does not end for free at N_max: the prior is the uncapped cost-to-go plus
+        the discounted P of the moves whose shortest path cannot arrive in time."""
+        pos = x[:, :2] * self.world.area_m
+        if self.timeout_cost <= 0:
+            return self.free_space_cost(pos, self.steps_left(x))
+        left = self.steps_left(x)
+        late = self.moves_needed(pos) > left[:, None]
+        penalty = self.timeout_cost * self.cfg["discount"] ** left
+        return self.free_space_cost(pos) + late * penalty[:, None]
+
+    def moves_needed(self, pos_m: np.ndarray) -> np.ndarray:
+        """(n, A) lattice moves from each move's target to the goal region (0 inside it)."""
+        w = self.world
+        nxt = np.clip(pos_m[:, None, :] + w.step_m * w.moves[None], 0.0, w.area_m - 1e-6)
+        gap = np.maximum(np.abs(nxt - w.goal_m) - w.goal_half_width_m, 0.0)
+        return np.ceil(gap / w.step_m).sum(axis=2)
+
+    def timeout_terminal_cost(self, x: np.ndarray) -> float:
+        """What a time-aware flight that stops at N_max short of the goal pays on its last
+        move (at network input ``x``, where it stopped): alpha times the free-space cost of
+        flying on from there, as the position-only agent's bootstrap would expect, plus P."""
+        pos = np.asarray(x, np.float64)[None, :2] * self.world.area_m
+        rest = float(self.free_space_cost(pos).min())  # the best first move's cost-to-go
+        return self.cfg["discount"] * rest + self.timeout_cost
 
     def steps_left(self, x: np.ndarray) -> np.ndarray | None:
         """Moves left after this one at network inputs ``x``: N_max - t - 1 from the clock
@@ -267,7 +295,10 @@ class RobustDDQN(Agent):
         for _ in range(steps):
             pos = self.rng.uniform(0.0, area, (batch, 2))
             x = self.random_features(pos)
-            target = self.tensor(self.free_space_cost(pos, self.steps_left(x)))
+            if self.timeout_cost > 0:
+                target = self.tensor(self.free_space_cost_at(x))
+            else:  # as before the option existed (the same draws and targets)
+                target = self.tensor(self.free_space_cost(pos, self.steps_left(x)))
             loss = F.mse_loss(self.q_c(self.tensor(x)), target)
             opt.zero_grad()
             loss.backward()
@@ -322,6 +353,8 @@ class RobustDDQN(Agent):
         ahead = self.act_ahead and not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
         cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
+        if self.timeout_cost > 0 and truncated and not terminated:
+            cost = cost + self.timeout_terminal_cost(next_obs)  # not arriving has a price
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
         )

@@ -145,6 +145,14 @@ TRAIN_SCHEMA: Schema = {
             "spec 6; 0 = the paper: failures only in the constraint)",
             0.0,
         ),
+        "timeout_cost": Field(
+            "float",
+            0.0,
+            "P: with observe_time, a flight that reaches N_max without arriving pays, on its "
+            "last move, alpha times its free-space cost-to-go plus P, so the time-aware MDP "
+            "prices not arriving instead of ending for free (0 = no terminal cost)",
+            0.0,
+        ),
         "constraint_discount": Field(
             "float",
             1.0,
@@ -204,4 +212,8 @@ def resolve_training(
         if not isinstance(data, dict):
             raise BadInputError(f"{source}: the top level must be a mapping of keys")
         merge_validated(TRAIN_SCHEMA, cfg, data, source)
+    if cfg["robust"]["timeout_cost"] > 0 and not cfg["observe_time"]:
+        # a position-only agent bootstraps through the time limit: a terminal cost there
+        # would be a cost its state cannot predict
+        raise BadInputError(f"{source}: robust.timeout_cost needs observe_time: true")
     return cfg
