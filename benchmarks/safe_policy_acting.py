@@ -6,10 +6,11 @@ on the standard starts both ways, and with pi* under tighter budgets (budget_sca
 eps' at evaluation only): if the violations came from distillation lag, pi* would cut them; if
 they came from Q_D rating risky paths as safe, neither acting with pi* nor a tighter budget
 helps much. It also splits the violations into starts the oracle can solve within the budget
-and starts it cannot.
+and starts it cannot, and acts with pi_hat drawn rather than argmax (``--draws`` seeds); the
+timeouts column counts the timed-out flights that revisit a cell.
 
     python benchmarks/safe_policy_acting.py --workdir WORKDIR --run RUN [--checkpoint latest|best]
-        [--scales 1.0 0.85 0.7 0.5]
+        [--scales 1.0 0.85 0.7 0.5] [--draws 2]
 """
 
 from __future__ import annotations
@@ -56,9 +57,39 @@ class SafePolicyGreedy(Policy):
         return pi.argmax(1).numpy()
 
 
+class SampledPiHat(Policy):
+    """Actions drawn from pi_hat (the training behaviour) with a seeded generator, against
+    the greedy argmax: tells whether the timeouts come from the greedy extraction."""
+
+    def __init__(self, agent, seed: int) -> None:
+        self.agent, self.seed = agent, seed
+        self.name = f"pi_hat drawn ({seed})"
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, world, starts: np.ndarray, rng: np.random.Generator) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def act(self, obs: np.ndarray, batch) -> np.ndarray:
+        a = self.agent
+        with torch.no_grad():
+            p = a.policy.probs(a.tensor(a.features(obs, batch.steps))).double().numpy()
+        u = self.rng.random((len(p), 1))
+        return np.minimum((p.cumsum(axis=1) < u).sum(axis=1), p.shape[1] - 1)
+
+
+def cycling(trajectory: list[np.ndarray], timeout: np.ndarray, step_m: float) -> int:
+    """Timeouts whose flight revisits a lattice cell (for a deterministic position-only policy
+    that is a cycle it never leaves) rather than 100 moves along distinct cells."""
+    cells = np.round(np.array(trajectory) / step_m).astype(np.int64)  # (T + 1, n, 2)
+    return sum(
+        len({tuple(c) for c in cells[:, i]}) < cells.shape[0] for i in np.flatnonzero(timeout)
+    )
+
+
 def main() -> None:
     ap = run_parser(__doc__)
     ap.add_argument("--scales", type=float, nargs="+", default=[1.0, 0.85, 0.7, 0.5])
+    ap.add_argument("--draws", type=int, default=2, help="seeds of pi_hat drawn, not argmax")
     args = ap.parse_args()
     agent, world, config = load_run(args, robust=True)
     ev = config["scenario"]["evaluation"]
@@ -67,15 +98,20 @@ def main() -> None:
     oracle_rate = solvable.mean()
     where = f"{world.env}/{world.band}, {len(starts)} standard starts"
     print(f"{args.run} ({args.checkpoint}): {where}")
-    print("policy        normalised  violations  timeouts  violations on solvable / unsolvable")
+    print(
+        "policy              normalised  violations  timeouts (revisiting a cell)  "
+        "violations on solvable / unsolvable"
+    )
     policies = [agent] + [SafePolicyGreedy(agent, s) for s in args.scales]
+    policies += [SampledPiHat(agent, seed) for seed in range(args.draws)]
     for policy in policies:
-        e = rollout(policy, world, starts, ev["seed"])
+        trajectory: list[np.ndarray] = []
+        e = rollout(policy, world, starts, ev["seed"], trajectory=trajectory)
         label = "pi_hat" if policy is agent else policy.name
         print(
-            f"{label:12s}  {e.success.mean() / oracle_rate:10.3f}  {e.violation.mean():10.3f}  "
-            f"{e.timeout.mean():8.3f}  {e.violation[solvable].sum():4d} / "
-            f"{e.violation[~solvable].sum():d}"
+            f"{label:18s}  {e.success.mean() / oracle_rate:10.3f}  {e.violation.mean():10.3f}  "
+            f"{e.timeout.mean():8.3f} ({cycling(trajectory, e.timeout, world.step_m):3d})"
+            f"{'':15s}  {e.violation[solvable].sum():4d} / {e.violation[~solvable].sum():d}"
         )
 
 
