@@ -77,6 +77,36 @@ def test_weight_noise_has_the_requested_std(algo):
             assert torch.equal(a, b)
 
 
+def test_policy_temperature_softens_the_policy_and_keeps_its_argmax():
+    world, _ = two_band_world()
+    teacher, learner = _agent("robust", world), _agent("robust", world, seed=5)
+    with torch.no_grad():  # a sharp teacher, as after training
+        out = [m for m in teacher.policy.modules() if isinstance(m, torch.nn.Linear)][-1]
+        out.weight.mul_(30.0)
+        out.bias.mul_(30.0)
+    transfer_weights(teacher, learner, 0.0, torch.Generator().manual_seed(0), 8.0)
+    obs = torch.rand(500, teacher.obs_dim)
+    with torch.no_grad():
+        t_logits, l_logits = teacher.policy(obs), learner.policy(obs)
+        l_target = learner.policy_target(obs)
+    torch.testing.assert_close(l_logits, t_logits / 8.0, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(l_target, l_logits)  # the baseline pi_B starts softened too
+    assert torch.equal(l_logits.argmax(1), t_logits.argmax(1))  # the greedy policy is kept
+
+    def entropy(logits):
+        return -(torch.softmax(logits, 1) * torch.log_softmax(logits, 1)).sum(1).mean()
+
+    assert entropy(l_logits) > entropy(t_logits) + 0.2
+    for name in ("q_c", "q_d"):  # only the policy is softened
+        for a, b in zip(
+            getattr(teacher, name).parameters(), getattr(learner, name).parameters(), strict=True
+        ):
+            assert torch.equal(a, b)
+    duel_t, duel_l = _agent("dueling", world), _agent("dueling", world, seed=5)
+    with pytest.raises(BadInputError, match="policy network"):
+        transfer_weights(duel_t, duel_l, 0.0, torch.Generator().manual_seed(0), 8.0)
+
+
 def test_weight_transfer_refuses_other_architectures():
     world, _ = two_band_world()
     with pytest.raises(BadInputError, match="architecture"):
@@ -309,6 +339,9 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
         ((), "--teacher RUN is required"),
         (("--teacher", "dueling-sub6", "--scenario", "OTHER"), "--allow-city-mismatch"),
         (("--name", "robust-sub6", "--resume"), "not a transfer run"),
+        (("--teacher", "dueling-sub6", "--policy-temperature", "8"), "robust teacher"),
+        (("--teacher", "robust-sub6", "--policy-temperature", "8", "--no-weights"), "weight"),
+        (("--teacher", "robust-sub6", "--policy-temperature", "0"), "policy-temperature"),
     ],
 )
 def test_transfer_bad_input(teacher_workdir, args, fragment):

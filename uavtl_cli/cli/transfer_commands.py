@@ -63,6 +63,14 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
     "epsilon, so the transferred policy is not thrown away by random actions].",
 )
 @click.option(
+    "--policy-temperature",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=DEFAULT_TRANSFER["policy_temperature"],
+    show_default=True,
+    help="Robust learner: divide the transferred policy's logits by T, so it explores like a "
+    "fresh learner while its greedy actions stay the teacher's (docs/transfer.md).",
+)
+@click.option(
     "--config",
     "config_file",
     type=click.Path(dir_okay=False),
@@ -109,6 +117,7 @@ def transfer(
     no_prefill,
     learner_only,
     learner_epsilon,
+    policy_temperature,
     config_file,
     teacher_checkpoint,
     allow_city_mismatch,
@@ -146,7 +155,8 @@ def transfer(
         stored = run.read_config()
         if "transfer" not in stored:
             raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
-        topts = {**stored["transfer"], "allow_city_mismatch": True}
+        # runs made before the key existed started from the teacher's own policy
+        topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
         teacher_run = find_run(workdir, stored["transfer"]["teacher"])
         row = run_transfer(
             run,
@@ -177,12 +187,20 @@ def transfer(
             "prefill_episodes": prefill_episodes,
             "teacher_transitions": not learner_only,
             "teacher_checkpoint": teacher_checkpoint,
+            "policy_temperature": policy_temperature,
             "allow_city_mismatch": allow_city_mismatch,
         }
         # Check the teacher before a run folder is created for it.
         from uavtl_cli.transfer.api import check_teacher
 
         teacher_cfg, _ = check_teacher(teacher_run, scenario_cfg, allow_city_mismatch)
+        if policy_temperature != 1.0 and (
+            no_weights or teacher_cfg["training"]["algo"] != "robust"
+        ):
+            raise BadInputError(
+                "--policy-temperature softens a transferred robust policy; it needs a robust "
+                "teacher and weight transfer"
+            )
         tcfg = learner_config(
             teacher_cfg["training"],
             {"episodes": episodes, "seed": seed},

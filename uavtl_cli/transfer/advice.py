@@ -56,7 +56,13 @@ class AdvisedTrainer(Trainer):
             gen = torch.Generator().manual_seed(
                 int(rng_for(tcfg["seed"], "transfer.noise").integers(2**62))
             )
-            transfer_weights(teacher, self.agent, self.topts["noise_std"], gen)
+            transfer_weights(
+                teacher,
+                self.agent,
+                self.topts["noise_std"],
+                gen,
+                float(self.topts["policy_temperature"]),
+            )
         self.memory = KnownSpaceMemory(self.topts["memory_capacity"], self.topts["theta_m"])
         self.prefilled = 0
         if self.topts["advice"] and self.topts["prefill"]:

@@ -15,6 +15,7 @@ DEFAULT_TRANSFER = {
     "memory_capacity": 200_000,
     "teacher_transitions": True,
     "teacher_checkpoint": "latest",
+    "policy_temperature": 1.0,
 }
 
 # A dueling learner that starts from the teacher's weights fine-tunes at a fifth of the teacher's
