@@ -14,12 +14,19 @@ it, or those Q_D underrates), and dissects the greedy policy's timeouts: how man
 two-cell oscillation, and in what share of their steps the safe-policy LP is infeasible (so
 the fallback argmin_a Q_D acts).
 
+With ``--reference RUN`` (another run of the same city and band, e.g. a scratch learner next
+to a transferred one) it also flies the reference's greedy policy from the starts where the
+run breaks the budget: a run whose Q_D(s0) there already exceeds the budget, while the
+reference flies them within it, is calibrated but locked into a route (it knows its route
+breaks the budget and has not found the other), not misled by its estimate.
+
     python benchmarks/constraint_calibration.py --workdir WORKDIR --run RUN [--starts 400]
-        [--checkpoint latest|best]
+        [--checkpoint latest|best] [--reference RUN]
 """
 
 from __future__ import annotations
 
+import copy
 import sys
 from pathlib import Path
 
@@ -101,6 +108,7 @@ def main() -> None:
     ap = run_parser(__doc__)
     ap.add_argument("--starts", type=int, default=400)
     ap.add_argument("--seed", type=int, default=123)
+    ap.add_argument("--reference", default=None, help="a run to fly the violated starts too")
     args = ap.parse_args()
     agent, world, config = load_run(args, robust=True)
     rng = rng_for(args.seed, "calibration")
@@ -124,11 +132,12 @@ def main() -> None:
         if not sample:
             greedy = r
     print("greedy rollouts by the agent's own Q_D(s0): share of starts, failures, violations")
-    for lo, hi in ((0, 2), (2, 5), (5, 8), (8, np.inf)):
+    for lo, hi in ((0, 2), (2, 5), (5, 8), (8, budget), (budget, np.inf)):
         m = (d0 >= lo) & (d0 < hi)
         if m.any():
             print(
-                f"  Q_D(s0) in [{lo}, {hi}): {m.mean():.2f}  {greedy['per_start'][m].mean():6.2f}  "
+                f"  Q_D(s0) in [{lo:g}, {hi:g}): {m.mean():.2f}  "
+                f"{greedy['per_start'][m].mean():6.2f}  "
                 f"{greedy['per_start_violation'][m].mean():.3f}"
             )
     t = dissect_timeouts(agent, world, starts, eps)
@@ -137,6 +146,29 @@ def main() -> None:
         f"{t['oscillating']:.2f}; infeasible LP in {t['infeasible_timeout']:.2f} of the steps of "
         f"timed-out episodes ({t['infeasible_reached']:.2f} of the others); starts with eps' < 0: "
         f"{t['negative_eps']:.2f}"
+    )
+    if args.reference:
+        compare_reference(args, world, starts, greedy, d0, budget, rng)
+
+
+def compare_reference(args, world, starts, greedy: dict, d0: np.ndarray, budget, rng) -> None:
+    """The reference run's greedy failures on the starts where the run breaks the budget."""
+    ref_args = copy.copy(args)
+    ref_args.run = args.reference
+    ref, ref_world, _ = load_run(ref_args, robust=True)
+    if (ref_world.env, ref_world.band) != (world.env, world.band):
+        raise SystemExit(f"error: the reference run is {ref_world.env}/{ref_world.band}")
+    bad = greedy["per_start_violation"]
+    if not bad.any():
+        print(f"reference {args.reference}: the run breaks the budget on no start")
+        return
+    r = rollout_failures(ref, world, starts[bad], ref.constraint_discount(), False, rng)
+    print(
+        f"the {bad.sum()} starts the run breaks the budget on: its Q_D(s0) mean "
+        f"{d0[bad].mean():.2f} (above the budget {budget:g} on {(d0[bad] > budget).mean():.2f} "
+        f"of them), its failures {greedy['per_start'][bad].mean():.2f}; reference "
+        f"{args.reference}: failures {r['per_start'].mean():.2f}, within the budget on "
+        f"{1.0 - r['violations']:.2f} of them, success {r['success']:.2f}"
     )
 
 
