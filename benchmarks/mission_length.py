@@ -4,7 +4,9 @@ the oracle's fewest steps, as timeouts and violations.
 Why: with N_max = 100 moves of 10 m, a start whose shortest budget-respecting path takes 90
 steps leaves the agent a 10 % detour; an agent that sees only its position cannot tell that the
 limit is near. This tells failures of long missions (the time limit) from short ones (the
-budget).
+budget). With several runs of one city and band (seeds, say) it also counts the solvable
+starts that every run fails and those only some fail: failures shared by all seeds are hard
+starts (the method's limit), failures of one seed only are that seed's accident.
 
     python benchmarks/mission_length.py --workdir WORKDIR RUN [RUN ...] [--checkpoint best]
 """
@@ -25,8 +27,9 @@ from _common import load_runs, runs_parser  # noqa: E402
 BINS = ((0, 59), (60, 79), (80, 89), (90, 100))
 
 
-def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> list[dict]:
-    """One row per band of the oracle's fewest steps, and one for the starts it cannot solve."""
+def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> tuple[list[dict], np.ndarray]:
+    """One row per band of the oracle's fewest steps, and one for the starts it cannot solve;
+    and the per-start successes."""
     best = oracle_steps(world, starts)
     e = rollout(agent, world, starts, seed)
     rows = []
@@ -41,15 +44,20 @@ def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> list[dict]
                 "violations": int((m & e.violation).sum()),
             }
         )
-    return rows
+    return rows, e.success
 
 
 def main() -> None:
     args = runs_parser(__doc__).parse_args()
+    successes: dict[tuple[str, str], list[np.ndarray]] = {}
+    solvable_of: dict[tuple[str, str], np.ndarray] = {}
     for name, agent, world, config in load_runs(args):
         ev = config["scenario"]["evaluation"]
         starts = evaluation_starts(world, ev["episodes"], ev["seed"])
-        rows = by_mission_length(agent, world, starts, ev["seed"])
+        rows, success_mask = by_mission_length(agent, world, starts, ev["seed"])
+        key = (world.env, world.band)
+        successes.setdefault(key, []).append(success_mask)
+        solvable_of[key] = oracle_steps(world, starts) >= 0
         print(
             f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} standard starts"
         )
@@ -62,6 +70,15 @@ def main() -> None:
         solvable = sum(r["starts"] for r in rows[:-1])
         success = sum(r["successes"] for r in rows)
         print(f"  normalised success {success / solvable:.3f}")
+    for (env, band), masks in successes.items():
+        if len(masks) > 1:
+            ok, solvable = np.array(masks), solvable_of[(env, band)]
+            every, some = (~ok).all(0) & solvable, (~ok).any(0) & solvable
+            print(
+                f"{env}/{band}, {len(masks)} runs: solvable starts failed by every run "
+                f"{every.sum()}, by some but not all {(some & ~every).sum()}; normalised success "
+                f"if each start took its best run {1 - every.sum() / solvable.sum():.3f}"
+            )
 
 
 if __name__ == "__main__":
