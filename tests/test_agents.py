@@ -227,6 +227,34 @@ def test_cosine_schedule_follows_half_a_cosine_to_the_end_rates():
         resolve_training({"algo": "robust", "robust": {"lr_schedule": "step"}})
 
 
+def test_explore_temperature_draws_from_the_softened_policy():
+    """robust.explore_temperature = T_e draws training actions from softmax(log pi_hat / T_e):
+    the frequencies match it (a sharp pi_hat spreads), and T_e = 1 draws from pi_hat itself."""
+    from uavtl_cli.agents.robust import softened
+
+    p = np.array([0.9, 0.07, 0.02, 0.01])
+    assert np.allclose(softened(p, 1.0), p)
+    expected = np.exp(np.log(p) / 4.0) / np.exp(np.log(p) / 4.0).sum()
+    assert np.allclose(softened(p, 4.0), expected) and softened(p, 4.0).max() < 0.5
+    assert softened(np.array([1.0, 0.0, 0.0, 0.0]), 4.0)[1] == 0.0  # impossible stays so
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    draws = {}
+    for t in (1.0, 4.0):
+        cfg = resolve_training(
+            {**SMALL, "algo": "robust", "robust": {**SMALL["robust"], "explore_temperature": t}}
+        )
+        agent = make_agent(cfg, world, "cpu")
+        obs = np.array([0.3, 0.6], dtype=np.float32)
+        with torch.no_grad():
+            pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+        counts = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+        draws[t] = (counts, softened(pi, t))
+    for counts, want in draws.values():
+        assert np.abs(counts - want).max() < 0.03
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"explore_temperature": 0.0}})
+
+
 def test_failure_cost_prices_each_failure_into_the_robust_cost():
     """robust.failure_cost = lambda stores c + lambda d as the cost Q_C learns; the constraint
     cost d itself is unchanged, and lambda = 0 (the paper) stores c alone."""

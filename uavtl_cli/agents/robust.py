@@ -91,6 +91,15 @@ def _free_space_cost(pos, moves, step, area, gx, gy, half, caps, s0, s1, move_pe
     return out
 
 
+def softened(p: np.ndarray, temperature: float) -> np.ndarray:
+    """softmax(log p / T), i.e. the policy at temperature T, from its probabilities (an action
+    that pi_hat gives probability 0 keeps it)."""
+    with np.errstate(divide="ignore"):
+        logits = np.log(p) / temperature
+    q = np.exp(logits - logits.max())
+    return q / q.sum()
+
+
 class RobustDDQN(Agent):
     algo = "robust"
     network_names = ("q_c", "q_d", "policy")
@@ -332,6 +341,9 @@ class RobustDDQN(Agent):
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
         p = probs[0].cpu().numpy().astype(np.float64)
+        temperature = self.cfg["robust"].get("explore_temperature", 1.0)  # older configs: 1
+        if temperature != 1.0:
+            p = softened(p, temperature)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
 
     def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:

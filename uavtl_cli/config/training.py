@@ -175,6 +175,15 @@ TRAIN_SCHEMA: Schema = {
         "policy_warmup_episodes": Field(
             "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
         ),
+        "explore_temperature": Field(
+            "float",
+            1.0,
+            "T_e: training draws its actions from softmax(logits / T_e) instead of pi_hat, so "
+            "the agent keeps exploring after distillation has made pi_hat sharp (1 = pi_hat; "
+            "evaluation stays greedy)",
+            0.0,
+            exclusive_minimum=True,
+        ),
     },
     "dueling": {
         "replay_size": Field("int", 100_000, "replay capacity", 1),
