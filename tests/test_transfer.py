@@ -19,7 +19,11 @@ from uavtl_cli.training.loop import Trainer, make_agent
 from uavtl_cli.training.runs import RunDir
 from uavtl_cli.transfer.advice import AdvisedTrainer, teacher_states
 from uavtl_cli.transfer.api import learner_config
-from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
+from uavtl_cli.transfer.defaults import (
+    DEFAULT_TRANSFER,
+    ROBUST_POLICY_TEMPERATURE,
+    resolve_policy_temperature,
+)
 from uavtl_cli.transfer.weights import transfer_weights
 
 SMALL = {
@@ -105,6 +109,21 @@ def test_policy_temperature_softens_the_policy_and_keeps_its_argmax():
     duel_t, duel_l = _agent("dueling", world), _agent("dueling", world, seed=5)
     with pytest.raises(BadInputError, match="policy network"):
         transfer_weights(duel_t, duel_l, 0.0, torch.Generator().manual_seed(0), 8.0)
+
+
+def test_policy_temperature_defaults_per_learner():
+    assert resolve_policy_temperature(None, "robust", True) == ROBUST_POLICY_TEMPERATURE > 1
+    assert resolve_policy_temperature(None, "dueling", True) == 1.0  # no policy to soften
+    assert resolve_policy_temperature(None, "robust", False) == 1.0  # nothing transferred
+    assert resolve_policy_temperature(1.0, "dueling", True) == 1.0
+    assert resolve_policy_temperature(3.0, "robust", True) == 3.0
+    for value, algo, weights in (
+        (3.0, "dueling", True),
+        (3.0, "robust", False),
+        (0.0, "robust", True),
+    ):
+        with pytest.raises(BadInputError):
+            resolve_policy_temperature(value, algo, weights)
 
 
 def test_weight_transfer_refuses_other_architectures():
@@ -319,6 +338,8 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
         and t["prefill_episodes"] == 20
     )
     assert t["weights"] and t["advice"] and t["prefill"]
+    # the resolved temperature is recorded: a robust learner's policy starts softened
+    assert t["policy_temperature"] == (ROBUST_POLICY_TEMPERATURE if algo == "robust" else 1.0)
     assert (run / "final_eval.json").is_file()
     with (run / "metrics" / "episodes.csv").open() as f:
         rows = list(csv.DictReader(f))

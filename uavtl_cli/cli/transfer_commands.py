@@ -10,7 +10,11 @@ from uavtl_cli.cli.common import console, workdir_option
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, read_config_file, resolve_device
 from uavtl_cli.training.load import CHECKPOINTS
-from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
+from uavtl_cli.transfer.defaults import (
+    DEFAULT_TRANSFER,
+    ROBUST_POLICY_TEMPERATURE,
+    resolve_policy_temperature,
+)
 
 
 @click.command("transfer")
@@ -65,10 +69,10 @@ from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
 @click.option(
     "--policy-temperature",
     type=click.FloatRange(min=0.0, min_open=True),
-    default=DEFAULT_TRANSFER["policy_temperature"],
-    show_default=True,
+    default=None,
     help="Robust learner: divide the transferred policy's logits by T, so it explores like a "
-    "fresh learner while its greedy actions stay the teacher's (docs/transfer.md).",
+    "fresh learner while its greedy actions stay the teacher's [default: "
+    f"{ROBUST_POLICY_TEMPERATURE:g} for a robust learner with weights] (docs/transfer.md).",
 )
 @click.option(
     "--config",
@@ -194,13 +198,9 @@ def transfer(
         from uavtl_cli.transfer.api import check_teacher
 
         teacher_cfg, _ = check_teacher(teacher_run, scenario_cfg, allow_city_mismatch)
-        if policy_temperature != 1.0 and (
-            no_weights or teacher_cfg["training"]["algo"] != "robust"
-        ):
-            raise BadInputError(
-                "--policy-temperature softens a transferred robust policy; it needs a robust "
-                "teacher and weight transfer"
-            )
+        resolve_policy_temperature(
+            policy_temperature, teacher_cfg["training"]["algo"], not no_weights
+        )
         tcfg = learner_config(
             teacher_cfg["training"],
             {"episodes": episodes, "seed": seed},

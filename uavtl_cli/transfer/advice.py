@@ -19,7 +19,7 @@ from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.world import World, sample_starts
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir
-from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
+from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER, resolve_policy_temperature
 from uavtl_cli.transfer.memory import KnownSpaceMemory
 from uavtl_cli.transfer.weights import transfer_weights
 
@@ -51,6 +51,9 @@ class AdvisedTrainer(Trainer):
     ):
         self.teacher, self.teacher_world = teacher, teacher_world
         self.topts = {**DEFAULT_TRANSFER, **topts}
+        self.topts["policy_temperature"] = resolve_policy_temperature(
+            self.topts["policy_temperature"], teacher.algo, bool(self.topts["weights"])
+        )
         super().__init__(run, tcfg, world, eval_cfg, device)
         if self.topts["weights"]:
             gen = torch.Generator().manual_seed(
@@ -61,7 +64,7 @@ class AdvisedTrainer(Trainer):
                 self.agent,
                 self.topts["noise_std"],
                 gen,
-                float(self.topts["policy_temperature"]),
+                self.topts["policy_temperature"],
             )
         self.memory = KnownSpaceMemory(self.topts["memory_capacity"], self.topts["theta_m"])
         self.prefilled = 0

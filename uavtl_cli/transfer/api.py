@@ -13,7 +13,11 @@ from uavtl_cli.config.scenario import config_hash
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.runs import RunDir
 from uavtl_cli.transfer.advice import AdvisedTrainer
-from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER, DUELING_FINETUNE_LR_SCALE
+from uavtl_cli.transfer.defaults import (
+    DEFAULT_TRANSFER,
+    DUELING_FINETUNE_LR_SCALE,
+    resolve_policy_temperature,
+)
 
 TEACHER_BAND = "sub6"
 
@@ -133,6 +137,9 @@ def run_transfer(
         raise BadInputError(
             f"the learner must use the teacher's algorithm ({teacher_cfg['training']['algo']})"
         )
+    opts["policy_temperature"] = resolve_policy_temperature(
+        opts["policy_temperature"], tcfg["algo"], bool(opts["weights"])
+    )
     workdir = Path(run.root).parent.parent
     teacher_agent, teacher_world, _ = load_trained(
         teacher, workdir, TEACHER_BAND, device, checkpoint=opts["teacher_checkpoint"]

@@ -15,8 +15,34 @@ DEFAULT_TRANSFER = {
     "memory_capacity": 200_000,
     "teacher_transitions": True,
     "teacher_checkpoint": "latest",
-    "policy_temperature": 1.0,
+    "policy_temperature": None,  # resolved by resolve_policy_temperature
 }
+
+# A robust learner's transferred policy starts softened to logits / T (weights.py): with T = 10
+# it draws its actions about as spread as a scratch learner's distance-seeking start (entropy
+# 1.16-1.23 against 1.17 nats, benchmarks/policy_entropy.py) while its greedy policy stays the
+# teacher's. Without it the urban learner stayed locked into the teacher's routes where mmWave
+# breaks the budget (0.048 violations to the end against scratch's 0.000, docs/results.md).
+ROBUST_POLICY_TEMPERATURE = 10.0
+
+
+def resolve_policy_temperature(value: float | None, algo: str, weights: bool) -> float:
+    """The temperature a learner starts its transferred policy at: ``value`` if given (only a
+    robust learner with weight transfer has a policy to soften), else the default for the
+    algorithm (1.0, nothing to soften, for a dueling learner or one without weights)."""
+    from uavtl_cli.errors import BadInputError
+
+    if value is None:
+        return ROBUST_POLICY_TEMPERATURE if algo == "robust" and weights else 1.0
+    if value != 1.0 and (algo != "robust" or not weights):
+        raise BadInputError(
+            "--policy-temperature softens a transferred robust policy; it needs a robust "
+            "teacher and weight transfer"
+        )
+    if not value > 0:
+        raise BadInputError(f"--policy-temperature must be > 0, not {value}")
+    return float(value)
+
 
 # A dueling learner that starts from the teacher's weights fine-tunes at a fifth of the teacher's
 # learning rate unless its --config sets dueling.lr: at the teacher's 5e-4 the transferred policy
