@@ -302,3 +302,16 @@ def test_the_child_ends_with_its_parent_and_a_dead_child_is_a_clear_error(world,
         agent.learn()
     agent.close()  # the training loop's cleanup after that error must not raise again
     assert agent.policy_worker is None
+
+
+@pytest.mark.parametrize("gone", [EOFError, ConnectionResetError, BrokenPipeError])
+def test_a_parent_gone_mid_message_ends_the_child_quietly(gone):
+    """A parent killed with a reply unread resets the socket: the child must read that as the
+    end (None), as it reads a closed socket, not die with a traceback."""
+    from uavtl_cli.agents.policy_worker import _recv_from_parent
+
+    class GoneParent:
+        def recv_bytes(self):
+            raise gone()
+
+    assert _recv_from_parent(GoneParent()) is None

@@ -69,6 +69,16 @@ def _recv(conn: Connection) -> tuple:
     return pickle.loads(conn.recv_bytes())
 
 
+def _recv_from_parent(conn: Connection) -> tuple | None:
+    """The parent's next request, or None once it is gone. A parent killed (SIGTERM, SIGKILL)
+    with a reply unread resets the socket instead of closing it: that is an end, not an error
+    to print a traceback for."""
+    try:
+        return _recv(conn)
+    except (EOFError, ConnectionResetError, BrokenPipeError):
+        return None
+
+
 class PolicyProcessError(UavtlError):
     """The policy process stopped under a run (killed, out of memory); the run resumes from
     its last checkpoint, with ``policy_process: false`` if it keeps happening."""
@@ -80,7 +90,10 @@ def serve(conn: Connection) -> None:
 
     # Ctrl-C reaches the whole process group; the parent decides when to stop.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _, spec, files, opt_state, threads = _recv(conn)
+    setup = _recv_from_parent(conn)
+    if setup is None:
+        return
+    _, spec, files, opt_state, threads = setup
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     policy, policy_target = PolicyNetwork(*spec), PolicyNetwork(*spec)
@@ -96,10 +109,10 @@ def serve(conn: Connection) -> None:
     _send(conn, "ready")
     logp = None
     while True:
-        try:
-            kind, *args = _recv(conn)
-        except EOFError:  # the parent is gone
+        request = _recv_from_parent(conn)
+        if request is None:
             return
+        kind, *args = request
         if kind == "begin":
             k, rows, n = args
             feat = feats[k]
