@@ -55,7 +55,7 @@ def test_free_space_cost_closed_form_matches_the_sum():
         ]
     )
     np.testing.assert_allclose(
-        agent.free_space_cost(pos), _free_space_cost_by_sum(agent, pos), rtol=1e-12, atol=1e-12
+        agent.prior.cost(pos), _free_space_cost_by_sum(agent, pos), rtol=1e-12, atol=1e-12
     )
 
 
@@ -350,15 +350,15 @@ def test_timeout_cost_needs_the_clock_and_prices_only_a_late_arrival():
     rng = np.random.default_rng(1)
     pos = rng.uniform(0.0, world.area_m, (40, 2))
     needed = _lattice_moves_to_goal(world, pos)
-    np.testing.assert_array_equal(agent.moves_needed(pos), needed)
+    np.testing.assert_array_equal(agent.prior.moves_needed(pos), needed)
     g = cfg["discount"]
     lates = []
     for step in (0, 5, 11):  # 11 moves left after this one, 6, none
         x = agent.features(pos / world.area_m, step).astype(np.float64)
         left = world.max_steps - step - 1
         late = needed > left
-        expected = agent.free_space_cost(pos) + late * 4.0 * g**left
-        np.testing.assert_allclose(agent.free_space_cost_at(x), expected, rtol=1e-6)
+        expected = agent.prior.cost(pos) + late * 4.0 * g**left
+        np.testing.assert_allclose(agent.prior.cost_at(x), expected, rtol=1e-6)
         lates.append(late.mean())
     assert 0 < lates[0] < lates[1] < lates[2] < 1  # the later, the more moves cannot make it
     # a flight that keeps bumping into the corner never arrives: only its last move pays
@@ -378,5 +378,5 @@ def test_timeout_cost_needs_the_clock_and_prices_only_a_late_arrival():
     stored = agent.replay.cost[: agent.replay.size]
     assert len(stored) == world.max_steps and not batch.reached_goal[0]
     np.testing.assert_allclose(stored[:-1], costs[:-1], rtol=1e-6)
-    rest = agent.free_space_cost(np.array([[5.0, 5.0]])).min()
+    rest = agent.prior.cost(np.array([[5.0, 5.0]])).min()
     np.testing.assert_allclose(stored[-1], costs[-1] + g * rest + 4.0, rtol=1e-6)

@@ -111,10 +111,10 @@ def test_free_space_prior_counts_only_the_moves_left():
             n=50, cell=10.0, goal=(300.0, 350.0), half=20.0, max_steps=max(30 - t - 1, 0)
         )
         by_sum = _free_space_cost_by_sum(_agent(short, observe_time=False), pos)
-        np.testing.assert_allclose(agent.free_space_cost_at(x), by_sum, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(agent.prior.cost_at(x), by_sum, rtol=1e-5, atol=1e-5)
     plain = _agent(world, observe_time=False)
     np.testing.assert_allclose(
-        plain.free_space_cost_at(pos / world.area_m), _free_space_cost_by_sum(plain, pos), 1e-12
+        plain.prior.cost_at(pos / world.area_m), _free_space_cost_by_sum(plain, pos), 1e-12
     )
 
 

@@ -31,16 +31,15 @@ that still explores).
 from __future__ import annotations
 
 import copy
-import math
 import os
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
+from uavtl_cli.agents.cost_prior import FreeSpacePrior
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -67,28 +66,6 @@ class Prefetch:
     both: torch.Tensor  # s, then s'
     features: torch.Tensor  # the encoded ``both``
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
-
-
-@nb.njit(cache=True)
-def _free_space_cost(pos, moves, step, area, gx, gy, half, caps, s0, s1, move_penalty):
-    """``RobustDDQN.free_space_cost`` for every row of ``pos`` and every move, compiled: it
-    runs on each update's 64 rows, where some twenty NumPy calls cost 0.1 ms."""
-    n, n_moves = pos.shape[0], moves.shape[0]
-    out = np.empty((n, n_moves))
-    top = area - 1e-6
-    for i in range(n):
-        for a in range(n_moves):
-            x = min(max(pos[i, 0] + step * moves[a, 0], 0.0), top)
-            y = min(max(pos[i, 1] + step * moves[a, 1], 0.0), top)
-            dx = max(abs(x - gx) - half, 0.0)
-            dy = max(abs(y - gy) - half, 0.0)
-            k = math.ceil(dx / step) + math.ceil(dy / step)  # moves still needed after a
-            dist = math.hypot(x - gx, y - gy)
-            big_k = int(min(k, caps[i]))
-            m = int(min(max(math.ceil(dist / step) - 1.0, 0.0), big_k))
-            later = move_penalty * s0[big_k] + (dist * s0[m] - step * s1[m]) / area
-            out[i, a] = move_penalty + dist / area + later
-    return out
 
 
 def softened(p: np.ndarray, temperature: float) -> np.ndarray:
@@ -118,7 +95,9 @@ class RobustDDQN(Agent):
         # fused: one compiled Adam kernel per step, about 3x faster than foreach on CPU
         self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], fused=True)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], fused=True)
-        self.discount_tables = self._discount_tables()  # for the free-space prior
+        self.prior = FreeSpacePrior(
+            world, cfg["discount"], self.observe_time, self.timeout_cost
+        )  # Q_C's residual base
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
         self.policy_worker: PolicyWorker | None = None  # started by the first policy update
@@ -210,83 +189,12 @@ class RobustDDQN(Agent):
             return obs
         return self.features(obs, self.rng.integers(0, self.world.max_steps, len(pos_m)))
 
-    def free_space_cost(self, pos_m: np.ndarray, steps_left=None) -> np.ndarray:
-        """Q_C prior: c(q'_a) + discounted cost of flying on to the goal in free space along a
-        shortest lattice path, the distance to the goal shrinking by one step per move:
-
-            c(q'_a) + sum_{t=1}^{K} g^t (mp + max(dist - step t, 0) / L),  K = min(k, N_max),
-
-        in closed form from the tables S0[j] = sum_{t<=j} g^t and S1[j] = sum_{t<=j} t g^t (the
-        max is positive for the first m = min(K, ceil(dist / step) - 1) terms), since it runs once
-        per update on every sample and action. ``steps_left`` ((n,) moves left after this
-        one, for a time-aware agent whose episode ends at N_max) caps K further."""
-        w = self.world
-        pos_m = np.ascontiguousarray(pos_m, dtype=np.float64).reshape(-1, 2)
-        if steps_left is None:
-            caps = np.full(len(pos_m), float(w.max_steps))
-        else:
-            caps = np.ascontiguousarray(steps_left, dtype=np.float64).reshape(-1)
-        s0, s1 = self.discount_tables
-        return _free_space_cost(
-            pos_m,
-            np.ascontiguousarray(w.moves, dtype=np.float64),
-            float(w.step_m),
-            float(w.area_m),
-            float(w.goal_m[0]),
-            float(w.goal_m[1]),
-            float(w.goal_half_width_m),
-            caps,
-            s0,
-            s1,
-            float(w.move_penalty),
-        )
-
-    def _discount_tables(self) -> tuple[np.ndarray, np.ndarray]:
-        """S0[j] = sum_{t=1}^{j} g^t and S1[j] = sum_{t=1}^{j} t g^t for j = 0 .. N_max."""
-        t = np.arange(1, self.world.max_steps + 1)
-        g = self.cfg["discount"] ** t
-        return np.concatenate([[0.0], np.cumsum(g)]), np.concatenate([[0.0], np.cumsum(t * g)])
-
     def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
         """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""
         if not self.cfg["robust"]["q_c_residual"]:
             return 0.0
-        cost = self.free_space_cost_at(obs.detach().cpu().numpy().astype(np.float64))
+        cost = self.prior.cost_at(obs.detach().cpu().numpy().astype(np.float64))
         return torch.as_tensor(cost, dtype=obs.dtype, device=obs.device)
-
-    def free_space_cost_at(self, x: np.ndarray) -> np.ndarray:
-        """``free_space_cost`` at network inputs ``x`` (see ``features``). With a timeout cost
-        the flight does not end for free at N_max: the prior is the uncapped cost-to-go plus
-        the discounted P of the moves whose shortest path cannot arrive in time."""
-        pos = x[:, :2] * self.world.area_m
-        if self.timeout_cost <= 0:
-            return self.free_space_cost(pos, self.steps_left(x))
-        left = self.steps_left(x)
-        late = self.moves_needed(pos) > left[:, None]
-        penalty = self.timeout_cost * self.cfg["discount"] ** left
-        return self.free_space_cost(pos) + late * penalty[:, None]
-
-    def moves_needed(self, pos_m: np.ndarray) -> np.ndarray:
-        """(n, A) lattice moves from each move's target to the goal region (0 inside it)."""
-        w = self.world
-        nxt = np.clip(pos_m[:, None, :] + w.step_m * w.moves[None], 0.0, w.area_m - 1e-6)
-        gap = np.maximum(np.abs(nxt - w.goal_m) - w.goal_half_width_m, 0.0)
-        return np.ceil(gap / w.step_m).sum(axis=2)
-
-    def timeout_terminal_cost(self, x: np.ndarray) -> float:
-        """What a time-aware flight that stops at N_max short of the goal pays on its last
-        move (at network input ``x``, where it stopped): alpha times the free-space cost of
-        flying on from there, as the position-only agent's bootstrap would expect, plus P."""
-        pos = np.asarray(x, np.float64)[None, :2] * self.world.area_m
-        rest = float(self.free_space_cost(pos).min())  # the best first move's cost-to-go
-        return self.cfg["discount"] * rest + self.timeout_cost
-
-    def steps_left(self, x: np.ndarray) -> np.ndarray | None:
-        """Moves left after this one at network inputs ``x``: N_max - t - 1 from the clock
-        t / N_max of a time-aware agent; None (the full horizon) otherwise."""
-        if not self.observe_time:
-            return None
-        return np.maximum(self.world.max_steps * (1.0 - x[:, 2]) - 1.0, 0.0).round()
 
     def cost_q(
         self, obs: torch.Tensor, target: bool = False, prior=None, features=None
@@ -305,9 +213,9 @@ class RobustDDQN(Agent):
             pos = self.rng.uniform(0.0, area, (batch, 2))
             x = self.random_features(pos)
             if self.timeout_cost > 0:
-                target = self.tensor(self.free_space_cost_at(x))
+                target = self.tensor(self.prior.cost_at(x))
             else:  # as before the option existed (the same draws and targets)
-                target = self.tensor(self.free_space_cost(pos, self.steps_left(x)))
+                target = self.tensor(self.prior.cost(pos, self.prior.steps_left(x)))
             loss = F.mse_loss(self.q_c(self.tensor(x)), target)
             opt.zero_grad()
             loss.backward()
@@ -366,7 +274,7 @@ class RobustDDQN(Agent):
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
         cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         if self.timeout_cost > 0 and truncated and not terminated:
-            cost = cost + self.timeout_terminal_cost(next_obs)  # not arriving has a price
+            cost = cost + self.prior.timeout_terminal_cost(next_obs)  # not arriving has a price
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
         )
