@@ -255,6 +255,31 @@ def test_explore_temperature_draws_from_the_softened_policy():
         resolve_training({"algo": "robust", "robust": {"explore_temperature": 0.0}})
 
 
+def test_explore_temperature_from_starts_the_softening_at_that_episode():
+    """robust.explore_temperature_from = E: training draws come from pi_hat itself before
+    episode E and from the softened policy from E on (late exploration once pi_hat is sharp)."""
+    from uavtl_cli.agents.robust import softened
+
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    robust = {**SMALL["robust"], "explore_temperature": 4.0, "explore_temperature_from": 3}
+    agent = make_agent(
+        resolve_training({**SMALL, "algo": "robust", "robust": robust}), world, "cpu"
+    )
+    obs = np.array([0.3, 0.6], dtype=np.float32)
+    with torch.no_grad():  # a sharp pi_hat, as after distillation, so softening shows
+        output = [m for m in agent.policy.modules() if isinstance(m, torch.nn.Linear)][-1]
+        output.weight.mul_(8.0)
+        output.bias.mul_(8.0)
+        pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+    for episode, want in ((0, pi), (2, pi), (3, softened(pi, 4.0)), (10, softened(pi, 4.0))):
+        agent.episode = episode
+        counts = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+        assert np.abs(counts - want).max() < 0.03, episode
+    assert np.abs(pi - softened(pi, 4.0)).max() > 0.2  # the two cases differ measurably
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"explore_temperature_from": -1}})
+
+
 def test_failure_cost_prices_each_failure_into_the_robust_cost():
     """robust.failure_cost = lambda stores c + lambda d as the cost Q_C learns; the constraint
     cost d itself is unchanged, and lambda = 0 (the paper) stores c alone."""

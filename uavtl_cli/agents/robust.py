@@ -249,10 +249,18 @@ class RobustDDQN(Agent):
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
         p = probs[0].cpu().numpy().astype(np.float64)
-        temperature = self.cfg["robust"].get("explore_temperature", 1.0)  # older configs: 1
+        temperature = self.explore_temperature()
         if temperature != 1.0:
             p = softened(p, temperature)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
+
+    def explore_temperature(self) -> float:
+        """T_e of this episode: 1 (draw from pi_hat) before robust.explore_temperature_from,
+        so the exploration can start only once distillation has made pi_hat sharp."""
+        rc = self.cfg["robust"]
+        if self.episode < rc.get("explore_temperature_from", 0):  # older configs: from 0
+            return 1.0
+        return rc.get("explore_temperature", 1.0)  # older configs: 1
 
     def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:
         """pi_hat(.|obs) as the latest update computed it ahead, before its policy step (so

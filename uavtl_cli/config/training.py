@@ -184,6 +184,13 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             exclusive_minimum=True,
         ),
+        "explore_temperature_from": Field(
+            "int",
+            0,
+            "the training episode from which T_e applies (before it, draws come from pi_hat): "
+            "late exploration for an agent locked into its routes once pi_hat is sharp",
+            0,
+        ),
     },
     "dueling": {
         "replay_size": Field("int", 100_000, "replay capacity", 1),
