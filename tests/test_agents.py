@@ -280,6 +280,45 @@ def test_explore_temperature_from_starts_the_softening_at_that_episode():
         resolve_training({"algo": "robust", "robust": {"explore_temperature_from": -1}})
 
 
+def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argmax():
+    """dueling.explore_temperature = tau draws the non-random actions from softmax(Q / tau),
+    tau annealed linearly to 0 over epsilon_fraction: the frequencies match softmax(Q / tau)
+    at the start and softmax(Q / (tau / 2)) halfway, the argmax once annealed, and tau = 0 (the
+    default) is the argmax as before."""
+    from uavtl_cli.agents.dueling import boltzmann
+
+    q = np.array([-3.0, -2.0, -2.5, -6.0])
+    want = np.exp(q / 0.5) / np.exp(q / 0.5).sum()
+    assert np.allclose(boltzmann(q, 0.5), want) and np.allclose(boltzmann(q - 1e4, 0.5), want)
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    dueling = {"hidden": [8], "replay_size": 100, "epsilon_start": 0.0, "epsilon_end": 0.0}
+    cfg = resolve_training(
+        {
+            "algo": "dueling",
+            "episodes": 100,
+            "dueling": {**dueling, "epsilon_fraction": 0.4, "explore_temperature": 2.0},
+        }
+    )
+    agent = make_agent(cfg, world, "cpu")
+    obs = np.array([0.3, 0.6], dtype=np.float32)
+    qs = np.array([-41.0, -40.2, -42.5, -40.0])  # gaps of a cost unit, as trained Q has
+    agent.actor = lambda x: torch.tensor(qs[None], dtype=torch.float32)
+    for episode, tau in ((0, 2.0), (20, 1.0), (40, 0.0), (90, 0.0)):
+        agent.episode = episode
+        assert agent.explore_temperature() == pytest.approx(tau)
+        counts = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+        expected = boltzmann(qs, tau) if tau else np.eye(4)[qs.argmax()]
+        assert np.abs(counts - expected).max() < 0.03, episode
+    assert np.abs(boltzmann(qs, 2.0) - np.eye(4)[qs.argmax()]).max() > 0.2  # cases differ
+    plain = make_agent(resolve_training({"algo": "dueling", "dueling": dueling}), world, "cpu")
+    assert plain.explore_temperature() == 0.0
+    with torch.no_grad():
+        best = int(plain.q(plain.tensor(obs[None])).argmax())
+    assert {plain.explore(obs, 0) for _ in range(50)} == {best}
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "dueling", "dueling": {"explore_temperature": -1.0}})
+
+
 def test_failure_cost_prices_each_failure_into_the_robust_cost():
     """robust.failure_cost = lambda stores c + lambda d as the cost Q_C learns; the constraint
     cost d itself is unchanged, and lambda = 0 (the paper) stores c alone."""

@@ -4,7 +4,9 @@ Unconstrained: reward r = -(c + lambda_d d). Q = V + A - mean_a A per sample; n-
 targets y = r_{n:n+N1} + alpha^k Q^-(s', argmax_a Q(s', a)) with no bootstrap at the goal;
 prioritised replay with window priorities; epsilon-greedy exploration decaying linearly, and
 optionally Gaussian parameter-space noise: each episode acts with a copy of the network whose
-weights carry N(0, std^2) noise (the paper's N(0, 0.1) at mmWave).
+weights carry N(0, std^2) noise (the paper's N(0, 0.1) at mmWave), and optionally Boltzmann
+draws softmax(Q / tau) in place of the argmax, annealed to the argmax (a learner started from a
+teacher's Q explores near the teacher's choices instead of flying only its routes).
 """
 
 from __future__ import annotations
@@ -44,11 +46,22 @@ class DuelingDDQN(Agent):
         std = self.cfg["dueling"]["param_noise_std"]
         self.actor = perturbed_copy(self.q, std, self.torch_gen) if std > 0 else self.q
 
+    def explore_temperature(self) -> float:
+        """tau of this episode: dueling.explore_temperature annealed linearly to 0 (argmax) over
+        the epsilon schedule's share of the run (runs made before the key: 0)."""
+        dc = self.cfg["dueling"]
+        tau = dc.get("explore_temperature", 0.0)
+        return linear_schedule(tau, 0.0, dc["epsilon_fraction"], self.progress()) if tau else 0.0
+
     def explore(self, obs: np.ndarray, step: int) -> int:
         if self.rng.random() < self.epsilon():
             return int(self.rng.integers(self.n_actions))
         with torch.no_grad():
-            return int(self.actor(self.tensor(obs[None])).argmax(dim=1).item())
+            q = self.actor(self.tensor(obs[None]))[0]
+        tau = self.explore_temperature()
+        if tau <= 0:
+            return int(q.argmax().item())
+        return int(self.rng.choice(self.n_actions, p=boltzmann(q.double().cpu().numpy(), tau)))
 
     def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
         return self.q(obs)
@@ -77,3 +90,9 @@ class DuelingDDQN(Agent):
         super().end_episode()
         if self.episode % self.cfg["dueling"]["target_every"] == 0:
             self.q_target.load_state_dict(self.q.state_dict())
+
+
+def boltzmann(q: np.ndarray, tau: float) -> np.ndarray:
+    """softmax(q / tau) in float64, shifted by the maximum so no exponent overflows."""
+    z = np.exp((q - q.max()) / tau)
+    return z / z.sum()

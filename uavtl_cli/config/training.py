@@ -214,6 +214,14 @@ TRAIN_SCHEMA: Schema = {
             "Gaussian parameter noise std for acting (0 = off; the paper uses 0.1 at mmWave)",
             0.0,
         ),
+        "explore_temperature": Field(
+            "float",
+            0.0,
+            "tau: besides epsilon, draw the non-random actions from softmax(Q / tau) (tau in "
+            "units of the per-step cost), annealed linearly to greedy over epsilon_fraction, so "
+            "a learner started from trained Q explores near its best actions (0 = argmax)",
+            0.0,
+        ),
         "loss": Field("str", "huber", "huber or mse", choices=("huber", "mse")),
     },
 }
