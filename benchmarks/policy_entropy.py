@@ -1,4 +1,4 @@
-"""How much does a trained robust policy explore, and how much would it at a temperature T?
+"""How much does a trained policy explore, and how much would it at a temperature T?
 
 A robust learner explores by drawing its actions from pi_hat. A scratch learner starts from the
 distance-seeking policy, which spreads its draws; a transferred learner starts from the teacher's
@@ -36,9 +36,11 @@ def spread(logits: torch.Tensor) -> tuple[float, float]:
 
 
 def positions_logits(agent, world, n: int) -> torch.Tensor:
+    """pi_hat's logits (robust) or Q (dueling) at ``n`` random positions of the city."""
     pts = sample_starts(world, n, rng_for(1, "bench.policy_entropy"))
+    net = agent.policy if agent.algo == "robust" else agent.q
     with torch.no_grad():
-        return agent.policy(agent.tensor(agent.features(pts / world.area_m, 0)))
+        return net(agent.tensor(agent.features(pts / world.area_m, 0)))
 
 
 def main() -> None:
@@ -49,18 +51,19 @@ def main() -> None:
     fresh = None
     print("run                               T    best-action probability   entropy [nats]")
     for name, agent, world, config in load_runs(args):
-        if agent.algo != "robust":
-            raise SystemExit(f"error: {name} is not a robust DDQN (no policy network)")
         logits = positions_logits(agent, world, args.positions)
         for t in args.temperatures:
             best, ent = spread(logits / t)
             print(f"{name:32s} {t:4g}   {best:22.3f}   {ent:14.3f}")
-        if fresh is None:
+        if fresh is None and agent.algo == "robust":
             fresh = fresh_spread(config, world, args.positions)
             label = f"fresh agent ({name}'s config)"
-    best, ent = fresh
     uniform = np.log(agent.n_actions)
-    print(f"{label:32s} {1:4g}   {best:22.3f}   {ent:14.3f}   (uniform: {uniform:.3f} nats)")
+    if fresh is not None:
+        best, ent = fresh
+        print(f"{label:32s} {1:4g}   {best:22.3f}   {ent:14.3f}   (uniform: {uniform:.3f} nats)")
+    else:
+        print(f"uniform (a fresh dueling agent at epsilon 1): {uniform:.3f} nats")
 
 
 def fresh_spread(config: dict, world, n: int) -> tuple[float, float]:
