@@ -416,6 +416,25 @@ def test_dueling_learner_fine_tunes_at_a_fifth_of_the_teachers_rate():
     assert learner["robust"]["policy_lr"] == robust["robust"]["policy_lr"]
 
 
+def test_dueling_learner_explores_by_boltzmann_draws_unless_its_config_says_otherwise():
+    """With weights the dueling learner's exploration temperature is the default (the teacher
+    explored by epsilon alone); a --config value wins, 0 included (epsilon-greedy as before);
+    without weights the learner explores like a scratch run."""
+    from uavtl_cli.transfer.defaults import DUELING_EXPLORE_TEMPERATURE
+
+    teacher = resolve_training({**SMALL, "algo": "dueling"})
+    assert teacher["dueling"]["explore_temperature"] == 0.0
+    assert DUELING_EXPLORE_TEMPERATURE == 1.0
+    assert learner_config(teacher, {}, True)["dueling"]["explore_temperature"] == 1.0
+    for given in (0.0, 0.5):
+        cfg = {"dueling": {"explore_temperature": given}}
+        learner = learner_config(teacher, {}, True, config_data=cfg)
+        assert learner["dueling"]["explore_temperature"] == given
+        assert learner["dueling"]["lr"] == pytest.approx(teacher["dueling"]["lr"] * 0.2)
+    assert learner_config(teacher, {}, False)["dueling"]["explore_temperature"] == 0.0
+    assert teacher["dueling"]["explore_temperature"] == 0.0  # the teacher's config is intact
+
+
 def test_learner_config_file_overrides_training_keys_but_not_the_architecture():
     teacher = resolve_training({**SMALL, "algo": "dueling"})
     tcfg = learner_config(

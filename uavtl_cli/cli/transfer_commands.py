@@ -80,7 +80,8 @@ from uavtl_cli.transfer.defaults import (
     type=click.Path(dir_okay=False),
     default=None,
     help="YAML of training keys for the learner over the teacher's config (for example "
-    "'dueling: {lr: 1e-4}'); keys that shape the networks are refused.",
+    "'dueling: {lr: 1e-4}', or 'dueling: {explore_temperature: 0}' for epsilon-greedy "
+    "without Boltzmann draws); keys that shape the networks are refused.",
 )
 @click.option(
     "--teacher-checkpoint",

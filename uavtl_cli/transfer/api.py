@@ -15,6 +15,7 @@ from uavtl_cli.training.runs import RunDir
 from uavtl_cli.transfer.advice import AdvisedTrainer
 from uavtl_cli.transfer.defaults import (
     DEFAULT_TRANSFER,
+    DUELING_EXPLORE_TEMPERATURE,
     DUELING_FINETUNE_LR_SCALE,
     resolve_policy_temperature,
 )
@@ -87,7 +88,8 @@ def learner_config(
     at its final value (a random-action phase would throw the transferred policy away), unless
     ``epsilon_start`` says where its schedule starts (it then anneals as the teacher's did), and
     the dueling learner fine-tunes at ``DUELING_FINETUNE_LR_SCALE`` times the teacher's learning
-    rate unless ``config_data`` sets ``dueling.lr``."""
+    rate and explores by Boltzmann draws from ``DUELING_EXPLORE_TEMPERATURE`` unless
+    ``config_data`` sets ``dueling.lr`` or ``dueling.explore_temperature``."""
     from uavtl_cli.config.scenario import merge_validated
     from uavtl_cli.config.training import TRAIN_SCHEMA
 
@@ -105,8 +107,11 @@ def learner_config(
     if weights:
         tcfg["robust"]["init_steps"] = 0
         tcfg["dueling"]["epsilon_start"] = tcfg["dueling"]["epsilon_end"]
-        if "lr" not in (config_data or {}).get("dueling", {}):
+        given = (config_data or {}).get("dueling", {})
+        if "lr" not in given:
             tcfg["dueling"]["lr"] = teacher_tcfg["dueling"]["lr"] * DUELING_FINETUNE_LR_SCALE
+        if "explore_temperature" not in given:
+            tcfg["dueling"]["explore_temperature"] = DUELING_EXPLORE_TEMPERATURE
     if epsilon_start is not None:
         tcfg["dueling"]["epsilon_start"] = float(epsilon_start)
     return tcfg

@@ -37,7 +37,8 @@ def resolve_policy_temperature(value: float | None, algo: str, weights: bool) ->
     if value != 1.0 and (algo != "robust" or not weights):
         raise BadInputError(
             "--policy-temperature softens a transferred robust policy; it needs a robust "
-            "teacher and weight transfer"
+            "teacher and weight transfer (a dueling learner's is dueling.explore_temperature "
+            "in --config)"
         )
     if not value > 0:
         raise BadInputError(f"--policy-temperature must be > 0, not {value}")
@@ -50,3 +51,12 @@ def resolve_policy_temperature(value: float | None, algo: str, weights: bool) ->
 # ended +0.012 / +0.022 / -0.006 from scratch and reached the threshold sooner in every city
 # (docs/results.md). The robust learner keeps the teacher's rates (measured there at those).
 DUELING_FINETUNE_LR_SCALE = 0.2
+
+# A dueling learner that starts from the teacher's weights draws its non-random actions from
+# softmax(Q / tau) with tau annealed from this value to the argmax over the epsilon schedule's
+# share of the run, unless its --config sets dueling.explore_temperature (docs/transfer.md,
+# "Boltzmann exploration"): at epsilon 0.05 around the argmax it kept the teacher's mmWave
+# violations to the end (final 0.062 / 0.100 / 0.130 in urban / highrise / dense_urban); at
+# tau = 1 (one step's cost; the spread of the robust learner's softened start) they fell to
+# 0.002 / 0.046 / 0.038, and tau = 0.5 kept urban's (0.052).
+DUELING_EXPLORE_TEMPERATURE = 1.0
