@@ -16,6 +16,7 @@ import copy
 import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy.special import softmax
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.networks import DuelingQNetwork, linear_schedule, perturbed_copy
@@ -51,7 +52,7 @@ class DuelingDDQN(Agent):
         the epsilon schedule's share of the run (runs made before the key: 0)."""
         dc = self.cfg["dueling"]
         tau = dc.get("explore_temperature", 0.0)
-        return linear_schedule(tau, 0.0, dc["epsilon_fraction"], self.progress()) if tau else 0.0
+        return linear_schedule(tau, 0.0, dc["epsilon_fraction"], self.progress())
 
     def explore(self, obs: np.ndarray, step: int) -> int:
         if self.rng.random() < self.epsilon():
@@ -61,7 +62,7 @@ class DuelingDDQN(Agent):
         tau = self.explore_temperature()
         if tau <= 0:
             return int(q.argmax().item())
-        return int(self.rng.choice(self.n_actions, p=boltzmann(q.double().cpu().numpy(), tau)))
+        return int(self.rng.choice(self.n_actions, p=softmax(q.double().cpu().numpy() / tau)))
 
     def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
         return self.q(obs)
@@ -90,9 +91,3 @@ class DuelingDDQN(Agent):
         super().end_episode()
         if self.episode % self.cfg["dueling"]["target_every"] == 0:
             self.q_target.load_state_dict(self.q.state_dict())
-
-
-def boltzmann(q: np.ndarray, tau: float) -> np.ndarray:
-    """softmax(q / tau) in float64, shifted by the maximum so no exponent overflows."""
-    z = np.exp((q - q.max()) / tau)
-    return z / z.sum()
