@@ -58,5 +58,6 @@ DUELING_FINETUNE_LR_SCALE = 0.2
 # "Boltzmann exploration"): at epsilon 0.05 around the argmax it kept the teacher's mmWave
 # violations to the end (final 0.062 / 0.100 / 0.130 in urban / highrise / dense_urban); at
 # tau = 1 (one step's cost; the spread of the robust learner's softened start) they fell to
-# 0.002 / 0.046 / 0.038, and tau = 0.5 kept urban's (0.052).
+# 0.002 / 0.046 / 0.038 (seed 0; a second urban seed kept them, 0.072 against 0.054, and
+# ended 0.012 higher), and tau = 0.5 kept urban's (0.052).
 DUELING_EXPLORE_TEMPERATURE = 1.0
