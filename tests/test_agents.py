@@ -316,6 +316,15 @@ def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argma
     assert {plain.explore(obs, 0) for _ in range(50)} == {best}
     with pytest.raises(BadInputError):
         resolve_training({"algo": "dueling", "dueling": {"explore_temperature": -1.0}})
+    short = {**dueling, "explore_temperature": 2.0, "explore_temperature_fraction": 0.1}
+    agent = make_agent(
+        resolve_training({"algo": "dueling", "episodes": 100, "dueling": short}), world, "cpu"
+    )
+    for episode, tau in ((0, 2.0), (5, 1.0), (10, 0.0), (20, 0.0)):
+        agent.episode = episode  # annealed over its own tenth, not epsilon's 40 %
+        assert agent.explore_temperature() == pytest.approx(tau)
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "dueling", "dueling": {"explore_temperature_fraction": 1.5}})
 
 
 def test_failure_cost_prices_each_failure_into_the_robust_cost():

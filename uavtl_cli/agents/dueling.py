@@ -49,10 +49,14 @@ class DuelingDDQN(Agent):
 
     def explore_temperature(self) -> float:
         """tau of this episode: dueling.explore_temperature annealed linearly to 0 (argmax) over
-        the epsilon schedule's share of the run (runs made before the key: 0)."""
+        dueling.explore_temperature_fraction of the run, by default the epsilon schedule's
+        share (runs made before the keys: tau 0, the epsilon share)."""
         dc = self.cfg["dueling"]
         tau = dc.get("explore_temperature", 0.0)
-        return linear_schedule(tau, 0.0, dc["epsilon_fraction"], self.progress())
+        fraction = dc.get("explore_temperature_fraction")
+        if fraction is None:
+            fraction = dc["epsilon_fraction"]
+        return linear_schedule(tau, 0.0, fraction, self.progress())
 
     def explore(self, obs: np.ndarray, step: int) -> int:
         if self.rng.random() < self.epsilon():

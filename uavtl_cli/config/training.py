@@ -222,6 +222,14 @@ TRAIN_SCHEMA: Schema = {
             "a learner started from trained Q explores near its best actions (0 = argmax)",
             0.0,
         ),
+        "explore_temperature_fraction": Field(
+            "float",
+            None,
+            "share of episodes over which tau anneals to the argmax (null = epsilon_fraction)",
+            0.0,
+            1.0,
+            nullable=True,
+        ),
         "loss": Field("str", "huber", "huber or mse", choices=("huber", "mse")),
     },
 }
