@@ -9,9 +9,10 @@ from gymnasium.utils.env_checker import check_env
 
 import uavtl_cli  # noqa: F401  (registers uavtl/UAVPath-v0)
 from tests.worlds import make_world
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.env import ENV_ID, UAVPathEnv
-from uavtl_cli.sim.world import sample_starts
+from uavtl_cli.sim.world import sample_far_starts, sample_starts
 
 
 def test_goal_cost_and_termination():
@@ -94,6 +95,45 @@ def test_start_rejection():
     assert not failure[iy, ix].any() and not no_fly[iy, ix].any()
     assert not world.in_goal(starts[:, 0], starts[:, 1]).any()
     assert starts[:, 0].min() >= 50.0 and starts[:, 1].min() >= 50.0
+
+
+def _bfs_moves(world, start) -> int:
+    """Brute force: breadth-first search over the radio-free lattice through the start."""
+    seen = {tuple(start)}
+    frontier = [np.asarray(start, float)]
+    for depth in range(200):
+        if any(world.in_goal(p[0], p[1]) for p in frontier):
+            return depth
+        nxt = []
+        for p in frontier:
+            for m in world.moves:
+                q = p + world.step_m * m
+                if (q < 0).any() or (q >= world.area_m).any() or tuple(q) in seen:
+                    continue
+                seen.add(tuple(q))
+                nxt.append(q)
+        frontier = nxt
+    raise AssertionError("goal not reached")
+
+
+@pytest.mark.parametrize("directions", [4, 8])
+def test_far_starts_are_long_missions_by_brute_force(directions):
+    """The training curriculum's far starts: free-space moves to the goal (what geometry alone
+    says) agree with a breadth-first search, and lie in [min_moves, N_max]."""
+    world = make_world(n=30, goal=(75.0, 75.0), max_steps=20, directions=directions)
+    rng = np.random.default_rng(3)
+    uniform = sample_starts(world, 60, rng)
+    assert [int(m) for m in world.free_space_moves(uniform)] == [
+        _bfs_moves(world, s) for s in uniform
+    ]
+    far = sample_far_starts(world, 300, rng, 12)
+    moves = world.free_space_moves(far)
+    assert moves.min() >= 12 and moves.max() <= 20
+    assert len(far) == 300 and not world.in_goal(far[:, 0], far[:, 1]).any()
+    # every far start is reachable in principle but some uniform starts are not
+    assert (world.free_space_moves(sample_starts(world, 300, rng)) > 20).any()
+    with pytest.raises(BadInputError, match="more than N_max"):
+        sample_far_starts(world, 1, rng, 21)
 
 
 def test_gym_env_contract_and_determinism():

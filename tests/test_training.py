@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -110,6 +111,34 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time):
     for name, state in best_a["modules"].items():
         for key, tensor in state.items():
             assert torch.equal(tensor, best_b["modules"][name][key]), (name, key)
+
+
+def test_long_start_share_draws_that_share_of_long_missions(tmp_path, world):
+    """long_start_share = 0.5: about half the training starts are long missions on top of the
+    uniform draw's own; 0 draws exactly the uniform stream of spec 6 (old runs repeat)."""
+    from uavtl_cli.seeding import rng_for
+    from uavtl_cli.sim.world import sample_starts
+
+    w, scenario = world
+
+    def draws(share, n=600):
+        cfg = {**_cfg("dueling"), "long_start_share": share, "long_start_min_steps": 12}
+        trainer = Trainer(RunDir(tmp_path / f"s{share}"), cfg, w, scenario["evaluation"])
+        return np.vstack([trainer.draw_start() for _ in range(n)])
+
+    uniform = draws(0.0)
+    cfg0 = _cfg("dueling")
+    stream = rng_for(cfg0["seed"], "train.starts")
+    np.testing.assert_array_equal(
+        uniform, np.vstack([sample_starts(w, 1, stream) for _ in range(600)])
+    )
+    p_uniform = (w.free_space_moves(uniform) >= 12).mean()
+    mixed = draws(0.5)
+    p_mixed = (w.free_space_moves(mixed) >= 12).mean()
+    expected = 0.5 + 0.5 * p_uniform
+    assert p_uniform < 0.6
+    assert abs(p_mixed - expected) < 4 * np.sqrt(expected * (1 - expected) / 600)
+    assert w.free_space_moves(mixed).max() <= w.max_steps
 
 
 def _csv(path: Path) -> list[dict]:

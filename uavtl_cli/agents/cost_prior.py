@@ -104,8 +104,7 @@ class FreeSpacePrior:
         """(n, A) lattice moves from each move's target to the goal region (0 inside it)."""
         w = self.world
         nxt = np.clip(pos_m[:, None, :] + w.step_m * w.moves[None], 0.0, w.area_m - 1e-6)
-        gap = np.maximum(np.abs(nxt - w.goal_m) - w.goal_half_width_m, 0.0)
-        return np.ceil(gap / w.step_m).sum(axis=2)
+        return w.free_space_moves(nxt)
 
     def timeout_terminal_cost(self, x: np.ndarray) -> float:
         """What a time-aware flight that stops at N_max short of the goal pays on its last

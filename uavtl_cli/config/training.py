@@ -44,6 +44,21 @@ TRAIN_SCHEMA: Schema = {
         "the agent also sees its own step count t / N_max (a time-aware state: the time limit "
         "becomes part of the MDP and ends it, instead of an unseen truncation; off = the paper)",
     ),
+    "long_start_share": Field(
+        "float",
+        0.0,
+        "share of the training episodes that start far from the goal (at least "
+        "long_start_min_steps free-space moves away and within N_max), the rest uniform; "
+        "evaluation starts are always uniform (0 = uniform training starts, spec 6)",
+        0.0,
+        1.0,
+    ),
+    "long_start_min_steps": Field(
+        "int",
+        70,
+        "the free-space moves to the goal from which a training start counts as far",
+        1,
+    ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
     "batch_size": Field("int", 32, "minibatch size", 1, 65536),

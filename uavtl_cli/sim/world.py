@@ -52,6 +52,14 @@ class World:
         w = self.goal_half_width_m
         return (np.abs(x - gx) <= w) & (np.abs(y - gy) <= w)
 
+    def free_space_moves(self, pos_m: np.ndarray) -> np.ndarray:
+        """Lattice moves from positions ``(..., 2)`` to the goal region with no radio in the
+        way (0 inside it): what the geometry alone, which the agent knows, says a flight needs."""
+        gap = np.ceil(
+            np.maximum(np.abs(pos_m - self.goal_m) - self.goal_half_width_m, 0.0) / self.step_m
+        )
+        return gap.max(axis=-1) if len(self.moves) == 8 else gap.sum(axis=-1)
+
 
 def world_from_city(city, band: str, failure_budget: int | None = None) -> World:
     """The world of one band of a built city, with the scenario's mission (d_th overridable)."""
@@ -93,3 +101,23 @@ def sample_starts(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
         ok = free[iy, ix] & ~world.in_goal(cand[:, 0], cand[:, 1])
         out = np.vstack([out, cand[ok]])
     return out[:n]
+
+
+def sample_far_starts(world: World, n: int, rng: np.random.Generator, min_moves: int) -> np.ndarray:
+    """(n, 2) starts drawn as ``sample_starts`` does, kept only where the goal is between
+    ``min_moves`` free-space moves and N_max away: the long missions, for a training curriculum."""
+    if min_moves > world.max_steps:
+        raise BadInputError(
+            f"long_start_min_steps ({min_moves}) is more than N_max ({world.max_steps})"
+        )
+    out = np.empty((0, 2))
+    for _ in range(1000):
+        cand = sample_starts(world, 4 * (n - len(out)) + 16, rng)
+        moves = world.free_space_moves(cand)
+        out = np.vstack([out, cand[(moves >= min_moves) & (moves <= world.max_steps)]])
+        if len(out) >= n:
+            return out[:n]
+    raise BadInputError(
+        f"{world.env}/{world.band}: no free start lies {min_moves}-{world.max_steps} moves "
+        "from the goal"
+    )

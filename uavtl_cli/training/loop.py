@@ -28,7 +28,7 @@ from uavtl_cli.io import atomic_write_text
 from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
-from uavtl_cli.sim.world import World, sample_starts
+from uavtl_cli.sim.world import World, sample_far_starts, sample_starts
 from uavtl_cli.training.runs import RunDir
 
 EPISODE_COLUMNS = [
@@ -301,8 +301,18 @@ class Trainer:
     def begin_episode(self, obs: np.ndarray) -> None:
         self.agent.begin_episode(obs)
 
+    def draw_start(self) -> np.ndarray:
+        """This episode's start: uniform (spec 6), or with ``long_start_share`` > 0 a long
+        mission that often (runs made before the key existed draw exactly as they did)."""
+        share = self.cfg.get("long_start_share", 0.0)
+        if share > 0.0 and self.starts_rng.random() < share:
+            return sample_far_starts(
+                self.world, 1, self.starts_rng, self.cfg["long_start_min_steps"]
+            )
+        return sample_starts(self.world, 1, self.starts_rng)
+
     def run_episode(self, batch: UAVBatch) -> dict:
-        start = sample_starts(self.world, 1, self.starts_rng)
+        start = self.draw_start()
         # what the agent sees: the position and, if time-aware, its own clock
         obs = self.agent.features(batch.reset(start), batch.steps)[0]
         self.begin_episode(obs)
