@@ -268,6 +268,20 @@ def test_train_bad_input(tmp_path, args, fragment):
     assert fragment in lines[0] and "Traceback" not in res.stderr
 
 
+def test_impossible_long_start_curriculum_refused_before_the_run_folder(tmp_path):
+    """long_start_min_steps above the scenario's N_max (40) is refused in one line, and no run
+    folder is left behind to block the corrected command."""
+    scen, _ = _scenario_file(tmp_path)
+    bad = tmp_path / "far.yaml"
+    bad.write_text(yaml.safe_dump({**SMALL, "long_start_share": 0.5, "long_start_min_steps": 41}))
+    work = tmp_path / "w"
+    res = uavtl("train", "--scenario", str(scen), "--config", str(bad), "--quiet", workdir=work)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:")
+    assert "more than N_max (40)" in lines[0]
+    assert not (work / "runs" / "run1").exists()
+
+
 def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
     scen, cfg = _scenario_file(tmp_path)
     small = tmp_path / "s.yaml"

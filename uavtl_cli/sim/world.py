@@ -103,13 +103,19 @@ def sample_starts(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
     return out[:n]
 
 
-def sample_far_starts(world: World, n: int, rng: np.random.Generator, min_moves: int) -> np.ndarray:
-    """(n, 2) starts drawn as ``sample_starts`` does, kept only where the goal is between
-    ``min_moves`` free-space moves and N_max away: the long missions, for a training curriculum."""
+def check_far_starts(world: World, min_moves: int) -> None:
+    """Refuse a curriculum whose long missions cannot exist in this world (before a run
+    folder is written, not at the first long episode)."""
     if min_moves > world.max_steps:
         raise BadInputError(
             f"long_start_min_steps ({min_moves}) is more than N_max ({world.max_steps})"
         )
+
+
+def sample_far_starts(world: World, n: int, rng: np.random.Generator, min_moves: int) -> np.ndarray:
+    """(n, 2) starts drawn as ``sample_starts`` does, kept only where the goal is between
+    ``min_moves`` free-space moves and N_max away: the long missions, for a training curriculum."""
+    check_far_starts(world, min_moves)
     out = np.empty((0, 2))
     for _ in range(1000):
         cand = sample_starts(world, 4 * (n - len(out)) + 16, rng)
