@@ -315,3 +315,55 @@ def test_a_parent_gone_mid_message_ends_the_child_quietly(gone):
             raise gone()
 
     assert _recv_from_parent(GoneParent()) is None
+
+
+@pytest.mark.parametrize("consumed", [0, 4])
+def test_ctrl_c_mid_exchange_stops_the_child_without_another_exchange(world, consumed):  # noqa: F811
+    """Ctrl-C can land while a reply is awaited (nothing read: the reply is no longer listed as
+    pending but still in the socket) or inside a read (part of it consumed): the replies then no
+    longer match the requests. The cleanup on the way out must not try another exchange (the
+    code before read the stale reply as the Adam state and ended an interrupted run in an
+    internal error, rc 1, instead of 'interrupted'); it stops the child, and the run resumes
+    from its checkpoint."""
+    from uavtl_cli.agents.policy_worker import PolicyProcessError
+
+    w, _ = world
+    agent = _filled_agent(w, "on")
+    agent.learn()  # leaves the step's reply pending: the child is still working or has answered
+    worker = agent.policy_worker
+    assert worker.pending
+
+    def interrupted_read():
+        if consumed:
+            os.read(worker.conn.fileno(), consumed)  # part of the reply is read
+        raise KeyboardInterrupt  # then the signal lands
+
+    worker._reply = interrupted_read
+    with pytest.raises(KeyboardInterrupt):
+        worker.settle()
+    assert worker.out_of_step
+    with pytest.raises(PolicyProcessError, match="interrupted"):
+        worker.optimizer_state()
+    proc = worker.proc
+    agent.close()  # the training loop's cleanup: no exception, and the child is gone
+    assert agent.policy_worker is None and proc.poll() is not None
+
+
+def test_a_parent_gone_before_a_reply_ends_the_child_quietly():
+    """The child's replies to a parent that closed the socket (interrupted mid-exchange) end
+    its loop instead of printing a BrokenPipeError traceback."""
+    from uavtl_cli.agents.policy_worker import _send_to_parent
+
+    class GoneParent:
+        def send_bytes(self, data):
+            raise BrokenPipeError()
+
+    class Parent:
+        sent: list = []
+
+        def send_bytes(self, data):
+            self.sent.append(data)
+
+    assert _send_to_parent(GoneParent(), "done", 0.0) is False
+    parent = Parent()
+    assert _send_to_parent(parent, "done", 0.0) is True and len(parent.sent) == 1

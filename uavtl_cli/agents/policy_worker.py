@@ -28,6 +28,7 @@ needs no ``if __name__ == "__main__"`` guard; messages go over a socket pair.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import os
@@ -69,6 +70,16 @@ def _recv(conn: Connection) -> tuple:
     return pickle.loads(conn.recv_bytes())
 
 
+def _send_to_parent(conn: Connection, *msg) -> bool:
+    """Send a reply; False once the parent is gone (one interrupted mid-exchange closes the
+    socket without reading what is left): an end, not an error to print a traceback for."""
+    try:
+        _send(conn, *msg)
+    except (BrokenPipeError, ConnectionResetError):
+        return False
+    return True
+
+
 def _recv_from_parent(conn: Connection) -> tuple | None:
     """The parent's next request, or None once it is gone. A parent killed (SIGTERM, SIGKILL)
     with a reply unread resets the socket instead of closing it: that is an end, not an error
@@ -106,7 +117,8 @@ def serve(conn: Connection) -> None:
     act_obs, act_probs = (_mapped(*files[k]) for k in ("act_obs", "act_probs"))
     opt = torch.optim.Adam(policy.parameters(), fused=True)
     opt.load_state_dict(_from_bytes(opt_state))
-    _send(conn, "ready")
+    if not _send_to_parent(conn, "ready"):
+        return
     logp = None
     while True:
         request = _recv_from_parent(conn)
@@ -118,14 +130,16 @@ def serve(conn: Connection) -> None:
             feat = feats[k]
             with torch.no_grad():
                 pi_b[:rows].copy_(policy_target.head_probs(feat[:rows]))
-            _send(conn, "pi_b", None)
+            if not _send_to_parent(conn, "pi_b", None):
+                return
             logp = policy.head_log_probs(feat[:n])
         elif kind == "finish":
             n, lr, act = args
             if act:  # the next action's distribution, from the weights before this step
                 with torch.no_grad():
                     act_probs.copy_(policy.probs(act_obs))
-                _send(conn, "probs", None)
+                if not _send_to_parent(conn, "probs", None):
+                    return
             for group in opt.param_groups:
                 group["lr"] = lr
             loss = distillation_loss(target[:n], logp)
@@ -133,14 +147,41 @@ def serve(conn: Connection) -> None:
             loss.backward()
             opt.step()
             logp = None
-            _send(conn, "done", loss.item())
+            if not _send_to_parent(conn, "done", loss.item()):
+                return
         elif kind == "get_state":
-            conn.send_bytes(_to_bytes(opt.state_dict()))
+            try:
+                conn.send_bytes(_to_bytes(opt.state_dict()))
+            except (BrokenPipeError, ConnectionResetError):
+                return
         elif kind == "set_state":
             opt.load_state_dict(_from_bytes(args[0]))
-            _send(conn, None)
+            if not _send_to_parent(conn, None):
+                return
         else:  # "stop"
             return
+
+
+def _exchange(method):
+    """Mark the worker out of step if ``method`` stops half-way. Ctrl-C raises
+    KeyboardInterrupt between any two bytecodes: inside a read (part of a reply consumed) or
+    after a request before its reply is listed as pending. The replies then no longer match the
+    requests, so no further exchange is tried and ``close`` stops the child without one (an
+    interrupted run resumes from its last checkpoint, which holds the policy's Adam state)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        if self.out_of_step:
+            raise PolicyProcessError(
+                "the exchange with the policy process was interrupted; resume the run"
+            )
+        try:
+            return method(self, *args, **kwargs)
+        except BaseException:
+            self.out_of_step = True
+            raise
+
+    return wrapper
 
 
 class PolicyWorker:
@@ -204,6 +245,7 @@ class PolicyWorker:
         self.pending: list[str] = []  # the kinds of the replies still to read, in order
         self.ready: set[str] = set()  # replies read before they were asked for
         self.loss = float("nan")  # the latest finished step's distillation loss
+        self.out_of_step = False  # an exchange stopped half-way (see _exchange)
         opt_state = _to_bytes(optimizer.state_dict())
         try:
             self._request("setup", spec, files, opt_state, torch.get_num_threads())
@@ -213,6 +255,7 @@ class PolicyWorker:
             # (the mappings stay), so nothing is left in /dev/shm even if a process is killed.
             tmp.cleanup()
 
+    @_exchange
     def begin(self, features: torch.Tensor, n: int) -> None:
         """Start an update on the encoded batch ``features`` (rows: s, then s'; the first
         ``n`` are the distillation rows)."""
@@ -259,12 +302,14 @@ class PolicyWorker:
         while kind in self.pending:
             self._read_one()
 
+    @_exchange
     def baseline_probs(self) -> torch.Tensor:
         """pi_B(.|s) and pi_B(.|s') of the update ``begin`` started (a view: copy to keep)."""
         self._wait_for("pi_b")
         self.ready.discard("pi_b")
         return self.pi_b[: self.rows]
 
+    @_exchange
     def finish(self, target_pi: torch.Tensor, lr: float, act_obs: torch.Tensor | None) -> None:
         """Hand over pi* and start the step; with ``act_obs`` ((1, obs_dim), the state of the
         next action) the child first computes the behaviour policy there (``act_probs``)."""
@@ -276,6 +321,7 @@ class PolicyWorker:
         self._request("finish", self.n, float(lr), act)
         self.pending += ["probs", "done"] if act else ["done"]
 
+    @_exchange
     def act_probs(self) -> torch.Tensor | None:
         """pi_hat(.|s) at the ``act_obs`` of the latest ``finish`` (before its step), or None
         if it was not asked for."""
@@ -285,11 +331,13 @@ class PolicyWorker:
         self.ready.discard("probs")
         return self.probs.clone()
 
+    @_exchange
     def result(self) -> float:
         """The latest step's distillation loss, once the step is done (its weights at rest)."""
         self._wait_for("done")
         return self.loss
 
+    @_exchange
     def optimizer_state(self) -> dict:
         self.settle()
         self._request("get_state")
@@ -298,11 +346,13 @@ class PolicyWorker:
         except (EOFError, OSError) as exc:
             raise self._stopped() from exc
 
+    @_exchange
     def load_optimizer_state(self, state: dict) -> None:
         self.settle()
         self._request("set_state", _to_bytes(state))
         self._reply()
 
+    @_exchange
     def settle(self) -> None:
         """Wait until the child has answered every request: the weights are at rest."""
         while self.pending:
@@ -310,18 +360,20 @@ class PolicyWorker:
 
     def close(self) -> None:
         """Stop the child. The parameters stay on their mapped memory as long as the tensors
-        live."""
-        try:
-            self.settle()
-            _send(self.conn, "stop")
-        except (PolicyProcessError, OSError):  # already gone
-            pass
+        live. Out of step (an interrupted exchange), the socket is closed without a word: the
+        child reads that as the end, or finds it closed when it replies."""
+        if not self.out_of_step:
+            try:
+                self.settle()
+                _send(self.conn, "stop")
+            except (PolicyProcessError, OSError):  # already gone
+                pass
+        self.conn.close()
         try:
             self.proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
-        self.conn.close()
 
 
 if __name__ == "__main__":
