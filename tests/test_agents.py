@@ -452,3 +452,34 @@ def test_timeout_cost_needs_the_clock_and_prices_only_a_late_arrival():
     np.testing.assert_allclose(stored[:-1], costs[:-1], rtol=1e-6)
     rest = agent.prior.cost(np.array([[5.0, 5.0]])).min()
     np.testing.assert_allclose(stored[-1], costs[-1] + g * rest + 4.0, rtol=1e-6)
+
+
+def test_straight_share_takes_the_free_space_move_that_often():
+    """robust.straight_share = g: a training move is, with probability g, the move that brings
+    the UAV nearest the goal (what the geometry alone says) and otherwise a draw from pi_hat;
+    g = 0 (the default) draws from pi_hat as before."""
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    obs = np.array([0.1, 0.6], dtype=np.float32)  # the goal lies mostly east: the move is +x
+    nearest = int(
+        np.argmin(
+            np.hypot(
+                *(obs * world.area_m + world.step_m * world.moves - np.asarray(world.goal_m)).T
+            )
+        )
+    )
+    draws = {}
+    for share in (0.0, 0.5, 1.0):
+        robust = {**SMALL["robust"], "straight_share": share}
+        agent = make_agent(
+            resolve_training({**SMALL, "algo": "robust", "robust": robust}), world, "cpu"
+        )
+        assert agent.straight_move(obs) == nearest
+        with torch.no_grad():
+            pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+        counts = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+        want = share * np.eye(4)[nearest] + (1.0 - share) * pi
+        assert np.abs(counts - want).max() < 0.03, share
+        draws[share] = counts
+    assert draws[1.0][nearest] == 1.0 and draws[0.0][nearest] < 0.9
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"straight_share": 1.5}})

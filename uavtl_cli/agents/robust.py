@@ -50,6 +50,7 @@ from uavtl_cli.agents.networks import (
 from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
 from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+from uavtl_cli.policies.yardsticks import greedy_actions
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
 # (a few seconds to spawn it and import torch) and where a second core exists.
@@ -248,11 +249,20 @@ class RobustDDQN(Agent):
             self.settle()  # the policy process's step must be done before its weights are read
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
+        share = self.cfg["robust"].get("straight_share", 0.0)  # older configs: none
+        if share > 0.0 and self.rng.random() < share:
+            return self.straight_move(obs)
         p = probs[0].cpu().numpy().astype(np.float64)
         temperature = self.explore_temperature()
         if temperature != 1.0:
             p = softened(p, temperature)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
+
+    def straight_move(self, obs: np.ndarray) -> int:
+        """The move that brings the UAV nearest the goal, ignoring the radio: what the geometry
+        alone says (the greedy yardstick's move), so it needs no map."""
+        pos = np.asarray(obs[:2], np.float64)[None] * self.world.area_m
+        return int(greedy_actions(pos, self.world)[0])
 
     def explore_temperature(self) -> float:
         """T_e of this episode: 1 (draw from pi_hat) before robust.explore_temperature_from,

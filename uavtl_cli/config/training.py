@@ -206,6 +206,16 @@ TRAIN_SCHEMA: Schema = {
             "late exploration for an agent locked into its routes once pi_hat is sharp",
             0,
         ),
+        "straight_share": Field(
+            "float",
+            0.0,
+            "probability that a training move is the free-space move toward the goal (the "
+            "greedy yardstick's, no map needed) instead of a draw from pi_hat: flights that cut "
+            "through failures to save moves, whose cost Q_C otherwise rarely sees (0 = pi_hat; "
+            "evaluation stays greedy)",
+            0.0,
+            maximum=1.0,
+        ),
     },
     "dueling": {
         "replay_size": Field("int", 100_000, "replay capacity", 1),
