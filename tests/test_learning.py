@@ -70,11 +70,11 @@ def test_agents_end_well_above_random(baselines, trained, algo):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 4: after 200 episodes on this map (budget 2) the robust agent still breaks "
-    "the budget in 18.5-21.5 % of the evaluation episodes (seeds 0-2, the twins and annealed "
-    "rates; at 150 episodes 21-25 % with one Q_D, 18.5-50 % with the twins; greedy: 50 %): the "
-    "CMDP bounds the mean number of failures, which lets a mean of 2 put many episodes over 2 "
-    "(the figures measured before the change of order of 2026-12-18; with the failures "
-    "priced in the cost, robust.failure_cost = 1, the default since then: 17-21.5 %)",
+    "the budget in 17-21.5 % of the evaluation episodes (seeds 0-2; greedy: 50 %): the strips "
+    "south and west of the block need opposite first moves (east, north) and it learns the "
+    "detour in one strip only, flying the other straight through the block with 10 failures "
+    "(docs/training.md, 'Where the small map's violations come from' and 'The agent learns "
+    "one direction for both strips')",
 )
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
