@@ -359,7 +359,8 @@ def test_a_parent_gone_before_a_reply_ends_the_child_quietly():
             raise BrokenPipeError()
 
     class Parent:
-        sent: list = []
+        def __init__(self):
+            self.sent = []
 
         def send_bytes(self, data):
             self.sent.append(data)

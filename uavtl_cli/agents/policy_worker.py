@@ -73,8 +73,12 @@ def _recv(conn: Connection) -> tuple:
 def _send_to_parent(conn: Connection, *msg) -> bool:
     """Send a reply; False once the parent is gone (one interrupted mid-exchange closes the
     socket without reading what is left): an end, not an error to print a traceback for."""
+    return _send_bytes_to_parent(conn, pickle.dumps(msg))
+
+
+def _send_bytes_to_parent(conn: Connection, data: bytes) -> bool:
     try:
-        _send(conn, *msg)
+        conn.send_bytes(data)
     except (BrokenPipeError, ConnectionResetError):
         return False
     return True
@@ -150,9 +154,7 @@ def serve(conn: Connection) -> None:
             if not _send_to_parent(conn, "done", loss.item()):
                 return
         elif kind == "get_state":
-            try:
-                conn.send_bytes(_to_bytes(opt.state_dict()))
-            except (BrokenPipeError, ConnectionResetError):
+            if not _send_bytes_to_parent(conn, _to_bytes(opt.state_dict())):
                 return
         elif kind == "set_state":
             opt.load_state_dict(_from_bytes(args[0]))

@@ -249,7 +249,9 @@ class RobustDDQN(Agent):
             self.settle()  # the policy process's step must be done before its weights are read
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
-        share = self.cfg["robust"].get("straight_share", 0.0)  # older configs: none
+        # after pi_hat is read (the act-ahead reply is consumed either way, so the exchange with
+        # the policy process stays in order); older configs have no straight moves
+        share = self.cfg["robust"].get("straight_share", 0.0)
         if share > 0.0 and self.rng.random() < share:
             return self.straight_move(obs)
         p = probs[0].cpu().numpy().astype(np.float64)
