@@ -139,6 +139,11 @@ class RobustDDQN(Agent):
         return float(self.cfg["robust"].get("timeout_cost", 0.0))
 
     @property
+    def straight_share(self) -> float:
+        # configs made before the key existed drew every training move from pi_hat
+        return float(self.cfg["robust"].get("straight_share", 0.0))
+
+    @property
     def twin_constraint(self) -> bool:
         # configs made before the key existed trained one Q_D
         return bool(self.cfg["robust"].get("twin_constraint", False))
@@ -250,8 +255,8 @@ class RobustDDQN(Agent):
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
         # after pi_hat is read (the act-ahead reply is consumed either way, so the exchange with
-        # the policy process stays in order); older configs have no straight moves
-        share = self.cfg["robust"].get("straight_share", 0.0)
+        # the policy process stays in order)
+        share = self.straight_share
         if share > 0.0 and self.rng.random() < share:
             return self.straight_move(obs)
         p = probs[0].cpu().numpy().astype(np.float64)
