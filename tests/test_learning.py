@@ -22,8 +22,9 @@ def block_world():
 
 
 CONFIG = {
-    # 150 episodes sat where the robust agent's learning takes hold: on an AVX2 host it ended
-    # at 0.44 / 0.47 / 0.81 success for seeds 0 / 1 / 2 (random 0.08), at 200 at 0.79-0.82
+    # 150 episodes sat where the robust agent's learning took hold with this config: on an AVX2
+    # host it ended at 0.44 / 0.47 / 0.81 success for seeds 0 / 1 / 2 (random 0.08), at 200 at
+    # 0.79-0.82; with ROBUST_CONFIG below it ends at 0.945-1.0 after 200 (seeds 0-4)
     "episodes": 200,
     "eval_every": 50,
     "eval_starts": 40,
@@ -33,6 +34,26 @@ CONFIG = {
     "n_step": 5,
     "robust": {"q_prior_steps": 400, "policy_warmup_episodes": 20, "q_lr": 3e-4, "policy_lr": 1e-5},
     "dueling": {"epsilon_fraction": 0.5, "lr": 1e-3},
+}
+
+# The robust agent on this map is safe policy iteration from an infeasible start: the
+# distance-seeking policy flies into the block from both strips beside it, and pi* improves
+# one cell per evaluation of Q_D, from the strips' far edges inward (docs/training.md, "The
+# small map's budget, met"). So Q_D must evaluate pi* itself, and quickly: one-step targets
+# (an n-step sum adds the behaviour's own continuation into the block), target copies every 2
+# episodes instead of 25 and a faster Q rate; the policy rate is the project's default. With
+# the shared CONFIG (n = 5, copies every 25 episodes) the agent learnt one strip only and
+# broke the budget in 17-21.5 % of the episodes (seeds 0-2).
+ROBUST_CONFIG = {
+    **CONFIG,
+    "n_step": 1,
+    "robust": {
+        **CONFIG["robust"],
+        "q_lr": 1e-3,
+        "policy_lr": 1e-4,
+        "q_target_every": 2,
+        "policy_target_every": 2,
+    },
 }
 
 
@@ -48,7 +69,7 @@ def trained(baselines, tmp_path_factory):
     world, _ = baselines
     out = {}
     for algo in ("robust", "dueling"):
-        cfg = resolve_training({**CONFIG, "algo": algo})
+        cfg = resolve_training({**(ROBUST_CONFIG if algo == "robust" else CONFIG), "algo": algo})
         run = RunDir(tmp_path_factory.mktemp(algo))
         out[algo] = Trainer(run, cfg, world, {"episodes": 200, "seed": 1}).train()
     return out
@@ -67,15 +88,6 @@ def test_agents_end_well_above_random(baselines, trained, algo):
     assert trained[algo]["success_rate"] > base["random"]["success_rate"] + 0.4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4: after 200 episodes on this map (budget 2) the robust agent still breaks "
-    "the budget in 17-21.5 % of the evaluation episodes (seeds 0-2; greedy: 50 %): the strips "
-    "south and west of the block need opposite first moves (east, north) and it learns the "
-    "detour in one strip only, flying the other straight through the block with 10 failures "
-    "(docs/training.md, 'Where the small map's violations come from' and 'The agent learns "
-    "one direction for both strips')",
-)
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
     assert trained["robust"]["violation_rate"] < 0.1
