@@ -15,7 +15,6 @@ prints pi_hat's greedy move and argmin Q_D on every cell (top row first).
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 import tempfile
@@ -24,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from uavtl_cli.config.training import resolve_training
+from uavtl_cli.config.scenario import merge_validated
+from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir
@@ -36,17 +36,6 @@ from safe_policy_acting import SafePolicyGreedy  # noqa: E402
 from tests.test_learning import CONFIG, ROBUST_CONFIG, block_world  # noqa: E402
 
 MOVE_SYMBOLS = np.array(list("><^v"))  # east, west, north, south: the order of world.moves
-
-
-def merged(base: dict, overrides: dict) -> dict:
-    """``base`` with ``overrides`` applied key by key (nested sections merged, not replaced)."""
-    out = copy.deepcopy(base)
-    for key, value in overrides.items():
-        if isinstance(value, dict):
-            out[key] = merged(out.get(key, {}), value)
-        else:
-            out[key] = value
-    return out
 
 
 def strips(starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -89,7 +78,9 @@ def main() -> None:
     print(f"starts: {south.mean():.3f} south of the block, {west.mean():.3f} west of it")
     for seed in (int(s) for s in args.seeds.split(",")):
         overrides = {**json.loads(args.overrides), "seed": seed, "episodes": args.episodes}
-        cfg = resolve_training(merged({**base, "algo": "robust"}, overrides))
+        cfg = resolve_training({**base, "algo": "robust"})
+        merge_validated(TRAIN_SCHEMA, cfg, overrides, "--overrides")  # sections merged, checked
+        cfg = resolve_training(cfg)  # and the cross-key rules
         with tempfile.TemporaryDirectory() as folder:
             trainer = Trainer(RunDir(Path(folder)), cfg, world, {"episodes": 200, "seed": 1})
             result = trainer.train()
