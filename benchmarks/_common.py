@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import platform
 import resource
+import sys
 import time
 
 
@@ -71,6 +72,18 @@ def runs_parser(doc: str):
     return ap
 
 
+def _load_or_exit(find_run, load_trained, args, name: str):
+    """Load one run, turning bad input (a missing run, a damaged checkpoint) into the CLI's
+    one-line ``error:`` and exit code 2 instead of a traceback."""
+    from uavtl_cli.errors import UavtlError
+
+    try:
+        return load_trained(find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint)
+    except UavtlError as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(error.exit_code) from None
+
+
 def load_runs(args):
     """(name, agent, world, config) of each of ``args.runs``, at one torch thread."""
     import torch
@@ -79,9 +92,7 @@ def load_runs(args):
 
     torch.set_num_threads(1)
     for name in args.runs:
-        agent, world, config = load_trained(
-            find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint
-        )
+        agent, world, config = _load_or_exit(find_run, load_trained, args, name)
         yield name, agent, world, config
 
 
@@ -93,9 +104,7 @@ def load_run(args, robust: bool = False):
     from uavtl_cli.training.load import find_run, load_trained
 
     torch.set_num_threads(1)
-    agent, world, config = load_trained(
-        find_run(args.workdir, args.run), args.workdir, checkpoint=args.checkpoint
-    )
+    agent, world, config = _load_or_exit(find_run, load_trained, args, args.run)
     if robust and agent.algo != "robust":
         raise SystemExit("error: the run is not a robust DDQN")
     return agent, world, config
