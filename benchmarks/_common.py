@@ -80,8 +80,23 @@ def _load_or_exit(find_run, load_trained, args, name: str):
     try:
         return load_trained(find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint)
     except UavtlError as error:
-        print(f"error: {error}", file=sys.stderr)
-        raise SystemExit(error.exit_code) from None
+        _exit_with(error)
+
+
+def _exit_with(error) -> None:
+    print(f"error: {error}", file=sys.stderr)
+    raise SystemExit(error.exit_code) from None
+
+
+def run_main(main) -> None:
+    """Run a benchmark's ``main`` with the CLI's handling of bad input: a one-line ``error:``
+    and the error's exit code, not a traceback."""
+    from uavtl_cli.errors import UavtlError
+
+    try:
+        main()
+    except UavtlError as error:
+        _exit_with(error)
 
 
 def load_runs(args):

@@ -61,4 +61,6 @@ def main() -> None:
 KEYS = ("success_rate", "normalized_success", "violation_rate")
 
 if __name__ == "__main__":
-    main()
+    from _common import run_main
+
+    run_main(main)
