@@ -6,6 +6,7 @@ import platform
 import resource
 import sys
 import time
+from contextlib import contextmanager
 
 
 def peak_rss_mib() -> float:
@@ -72,31 +73,17 @@ def runs_parser(doc: str):
     return ap
 
 
-def _load_or_exit(find_run, load_trained, args, name: str):
-    """Load one run, turning bad input (a missing run, a damaged checkpoint) into the CLI's
-    one-line ``error:`` and exit code 2 instead of a traceback."""
+@contextmanager
+def one_line_errors():
+    """The CLI's handling of bad input (a missing run, a damaged checkpoint) for a benchmark:
+    a one-line ``error:`` and the error's exit code, not a traceback."""
     from uavtl_cli.errors import UavtlError
 
     try:
-        return load_trained(find_run(args.workdir, name), args.workdir, checkpoint=args.checkpoint)
+        yield
     except UavtlError as error:
-        _exit_with(error)
-
-
-def _exit_with(error) -> None:
-    print(f"error: {error}", file=sys.stderr)
-    raise SystemExit(error.exit_code) from None
-
-
-def run_main(main) -> None:
-    """Run a benchmark's ``main`` with the CLI's handling of bad input: a one-line ``error:``
-    and the error's exit code, not a traceback."""
-    from uavtl_cli.errors import UavtlError
-
-    try:
-        main()
-    except UavtlError as error:
-        _exit_with(error)
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(error.exit_code) from None
 
 
 def load_runs(args):
@@ -107,7 +94,9 @@ def load_runs(args):
 
     torch.set_num_threads(1)
     for name in args.runs:
-        agent, world, config = _load_or_exit(find_run, load_trained, args, name)
+        with one_line_errors():
+            run = find_run(args.workdir, name)
+            agent, world, config = load_trained(run, args.workdir, checkpoint=args.checkpoint)
         yield name, agent, world, config
 
 
@@ -119,7 +108,9 @@ def load_run(args, robust: bool = False):
     from uavtl_cli.training.load import find_run, load_trained
 
     torch.set_num_threads(1)
-    agent, world, config = _load_or_exit(find_run, load_trained, args, args.run)
+    with one_line_errors():
+        run = find_run(args.workdir, args.run)
+        agent, world, config = load_trained(run, args.workdir, checkpoint=args.checkpoint)
     if robust and agent.algo != "robust":
         raise SystemExit("error: the run is not a robust DDQN")
     return agent, world, config

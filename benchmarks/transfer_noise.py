@@ -61,6 +61,7 @@ def main() -> None:
 KEYS = ("success_rate", "normalized_success", "violation_rate")
 
 if __name__ == "__main__":
-    from _common import run_main
+    from _common import one_line_errors
 
-    run_main(main)
+    with one_line_errors():
+        main()
