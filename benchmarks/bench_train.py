@@ -79,6 +79,8 @@ def main() -> None:
         ("robust", {"algo": "robust", **off}),
         ("robust, policy process", {"algo": "robust", "policy_process": True}),
         ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}, **off}),
+        # the wider Q networks of the recommended configuration (docs/training.md)
+        ("robust, wide Q", {"algo": "robust", "robust": {"q_hidden": [128, 128, 64]}, **off}),
         ("dueling", {"algo": "dueling"}),
     )
     trainers = {
@@ -137,6 +139,11 @@ def main() -> None:
     print(
         "in-process / policy process (the default on 2+ cores) per update: "
         f"{', '.join(f'{r:.2f}' for r in split)}"
+    )
+    wide = [a / b for a, b in zip(rounds["robust, wide Q"], rounds["robust"], strict=True)]
+    print(
+        "wide Q (128-128-64) / the paper's 64-64-32 per update: "
+        f"{', '.join(f'{r:.2f}' for r in wide)}"
     )
     whole = step_rounds["robust"], step_rounds["robust, policy process"]
     print(
