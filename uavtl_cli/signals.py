@@ -16,10 +16,8 @@ from contextlib import contextmanager
 def deferred_sigint():
     """Hold SIGINT until the block ends, then raise KeyboardInterrupt if one came. A process
     that ignores SIGINT (a background job of a non-interactive shell) keeps ignoring it."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    off_main = threading.current_thread() is not threading.main_thread()
+    if off_main or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         yield
         return
     received: list[int] = []
