@@ -46,18 +46,22 @@ TRAIN_SCHEMA: Schema = {
     ),
     "long_start_share": Field(
         "float",
-        0.0,
+        None,
         "share of the training episodes that start far from the goal (at least "
         "long_start_min_steps free-space moves away and within N_max), the rest uniform; "
-        "evaluation starts are always uniform (0 = uniform training starts, spec 6)",
+        "evaluation starts are always uniform (null = the algorithm's: 0.3 for robust, 0 for "
+        "dueling, uavtl_cli.training.curriculum; 0 = uniform training starts, spec 6)",
         0.0,
         1.0,
+        nullable=True,
     ),
     "long_start_min_steps": Field(
         "int",
-        70,
-        "the free-space moves to the goal from which a training start counts as far",
+        None,
+        "the free-space moves to the goal from which a training start counts as far (null = "
+        "0.7 x the longest mission the world holds: 70 with N_max = 100)",
         1,
+        nullable=True,
     ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
@@ -122,7 +126,12 @@ TRAIN_SCHEMA: Schema = {
             "(half a cosine: the rates spend the last tenth of the run near their end values)",
             choices=("linear", "cosine"),
         ),
-        "q_hidden": Field("ints", [64, 64, 32], "hidden widths of Q_C and Q_D"),
+        "q_hidden": Field(
+            "ints",
+            [128, 128, 64],
+            "hidden widths of Q_C and Q_D (paper 64, 64, 32; twice as wide was safer in training "
+            "on every city, docs/training.md)",
+        ),
         "policy_hidden": Field("ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi"),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
         "q_target_every": Field("int", 25, "episodes between Q_C/Q_D target copies", 1),

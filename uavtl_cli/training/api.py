@@ -96,7 +96,8 @@ def run_training(
 
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
     from uavtl_cli.progress import band_progress, progress_bar
-    from uavtl_cli.sim.world import check_far_starts, world_from_city
+    from uavtl_cli.sim.world import world_from_city
+    from uavtl_cli.training.curriculum import resolve_long_starts
     from uavtl_cli.training.loop import Trainer
     from uavtl_cli.training.runs import write_run_files
 
@@ -109,8 +110,7 @@ def run_training(
             progress=band_progress(p),
         )
     world = world_from_city(city, band)
-    if tcfg.get("long_start_share", 0.0) > 0.0:
-        check_far_starts(world, tcfg["long_start_min_steps"])
+    tcfg = resolve_long_starts(tcfg, world)  # stored as resolved, checked before the folder
     config = {
         "env": scenario_cfg["name"],
         "band": band,

@@ -29,6 +29,7 @@ from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import World, sample_far_starts, sample_starts
+from uavtl_cli.training.curriculum import resolve_long_starts
 from uavtl_cli.training.runs import RunDir
 
 EPISODE_COLUMNS = [
@@ -139,6 +140,8 @@ class Trainer:
     """Runs one training run in ``run`` on ``world`` (sub6 teacher or mmWave learner)."""
 
     def __init__(self, run: RunDir, tcfg: dict, world: World, eval_cfg: dict, device: str = "cpu"):
+        # a library caller's config may leave the curriculum to the defaults (null)
+        tcfg = resolve_long_starts(tcfg, world)
         self.run, self.cfg, self.world, self.device = run, tcfg, world, device
         self.eval_cfg = eval_cfg  # the scenario's evaluation section: fixed-start seed
         # One run is one process: Numba's parallel regions (the oracle) run on this thread, so no
