@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from tests.test_training import SCENARIO, SMALL
@@ -285,3 +286,21 @@ def test_command_reports_failures_in_one_line_each(tmp_path, monkeypatch):
         cli, ["reproduce", "--envs", "tiny", "--dry-run", "--workdir", str(tmp_path)]
     )
     assert dry.exit_code == 0 and "13 done" in dry.stdout
+
+
+def test_a_run_made_by_hand_with_the_default_curriculum_is_reused(tmp_path):
+    """A run folder without a job file (made by ``uavtl train``) stores its curriculum resolved
+    (0.3 for robust, a threshold in moves); the job holds null for both and still matches."""
+    jobs = {j.id: j for j in _jobs()}
+    execute(jobs["city:tiny"], tmp_path)
+    job = jobs["train:tiny-robust-sub6-s0"]
+    assert job.config["training"]["long_start_share"] is None
+    execute(job, tmp_path)
+    (tmp_path / job.output / "job.json").unlink()
+    stored = yaml.safe_load((tmp_path / job.output / "config.yaml").read_text())["training"]
+    assert stored["long_start_share"] == 0.3 and isinstance(stored["long_start_min_steps"], int)
+    assert jobs_module.stored_config_problem(job, tmp_path) is None
+    uniform = {**job.config["training"], "long_start_share": 0.0}
+    other = Job(job.id, job.kind, job.output, {**job.config, "training": uniform}, job.deps)
+    problem = jobs_module.stored_config_problem(other, tmp_path)
+    assert "training.long_start_share: 0.0 here, 0.3 stored" in problem

@@ -122,10 +122,29 @@ def stored_config_problem(job: Job, workdir: Path) -> str | None:
             data = {}
         stored = {k: plain(data.get(k)) for k in ("scenario", "training", "band")}
         want = {k: want.get(k) for k in ("scenario", "training", "band")}
+        want["training"] = _resolved_like_a_run(want, Path(workdir))
     diff = first_difference(want, stored)
     if diff is None:
         return None
     return f"{job.output} was made with other settings ({diff}); remove it or use another --workdir"
+
+
+def _resolved_like_a_run(want: dict, workdir: Path) -> Any:
+    """The job's training config as a run stores it: ``run_training`` resolves the curriculum's
+    nulls for its world (uavtl_cli.training.curriculum), so a run made by hand holds numbers
+    where the job holds null. Left as it is when the job's city map cannot be read."""
+    from uavtl_cli.maps.cache import default_map_path, read_city_map
+    from uavtl_cli.sim.world import world_from_city
+    from uavtl_cli.training.curriculum import resolve_long_starts
+
+    tcfg, scenario = want.get("training"), want.get("scenario")
+    if not isinstance(tcfg, dict) or not isinstance(scenario, dict):
+        return tcfg
+    try:
+        city = read_city_map(default_map_path(workdir, scenario), scenario, [want["band"]])
+        return plain(resolve_long_starts(tcfg, world_from_city(city, want["band"])))
+    except (UavtlError, KeyError):
+        return tcfg
 
 
 # -- state of an output ---------------------------------------------------------------------
