@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from uavtl_cli.config.scenario import load_scenario
@@ -40,11 +41,8 @@ def margin_rows(env: str, band: str, workdir: str, margins: list[int]) -> list[d
         budget = world.failure_budget - k
         if budget < 0:
             continue
-        steps = (
-            full
-            if k == 0
-            else oracle_steps(load_world(env, band, workdir=workdir, d_th=budget), starts)
-        )
+        smaller = replace(world, failure_budget=budget)  # the map is read once
+        steps = full if k == 0 else oracle_steps(smaller, starts)
         lost = solvable & (steps < 0)
         long_kept = (full >= 80) & (steps >= 0)
         rows.append(

@@ -1,8 +1,8 @@
 """The training curriculum of long missions: resolving its defaults for one algorithm and world.
 
 A share of the robust agent's training episodes starts far from the goal (docs/training.md,
-"The pair"): with wider Q networks it was better than or level with uniform starts on six runs
-of the three cities and safer in training on five. The dueling agent's epsilon-greedy flights
+"The pair"): with wider Q networks it was better than or level with uniform starts on seven
+runs of the three cities and safer in training on six. The dueling agent's epsilon-greedy flights
 broke the budget twice as often with it, so its default stays uniform. "Far" is relative to the
 world: a share of the longest mission it can hold (N_max, or the farthest point of the area if
 that is nearer), so one default serves the paper's worlds (70 of 100 moves, the value measured)
