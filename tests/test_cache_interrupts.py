@@ -145,9 +145,11 @@ def test_ensure_removes_stale_temporaries(map_file, small_cfg):
 # Runs `uavtl build-city ...` in a subprocess with an optional hook: "slow-write" slows every HDF5
 # dataset write so that a signal can land while the temporary file is half written (a small city
 # writes in milliseconds); "mark-kernel" touches a marker file when a Monte Carlo kernel call
-# starts.
+# starts; "mark-start" touches it when the build begins (past the imports); "swallow-sigint"
+# sends the process a SIGINT as the build begins and drops the KeyboardInterrupt, as ctypes does
+# with an exception raised in one of llvmlite's callbacks while Numba compiles.
 HOOKED_CLI = textwrap.dedent("""\
-    import os, pathlib, sys, time
+    import os, pathlib, signal, sys, time
     hook = os.environ.get("UAVTL_TEST_HOOK", "")
     marker = pathlib.Path(os.environ.get("UAVTL_TEST_MARKER", os.devnull))
     if hook == "slow-write":
@@ -166,6 +168,19 @@ HOOKED_CLI = textwrap.dedent("""\
             _calls.append(1)
             return _kernel(*args, **kwargs)
         kernel.outage_kernel = _marked
+    elif hook in ("mark-start", "swallow-sigint"):
+        import uavtl_cli.maps.builder as builder
+        _generate = builder.generate_buildings
+        def _started(*args, **kwargs):
+            marker.touch()
+            if hook == "swallow-sigint":
+                try:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(0.5)
+                except KeyboardInterrupt:
+                    pass  # "Exception ignored on calling ctypes callback function"
+            return _generate(*args, **kwargs)
+        builder.generate_buildings = _started
     from uavtl_cli.cli.main import main
     sys.argv = ["uavtl", *sys.argv[1:]]
     main()
@@ -261,13 +276,37 @@ def test_sigint_during_write_is_one_line_error(tmp_path, existing, small_cfg):
 
 
 def test_sigint_during_build_keeps_old_file(tmp_path, existing, small_cfg):
-    """A real `uavtl build-city --force`, SIGINT after ~1.5 s: however the process ends, the old
-    file is intact and no temporary remains (the exact message is checked below)."""
+    """A real `uavtl build-city --force`, SIGINT ~1 s after the build began (the first kernel
+    compiles then): however the process ends, the old file is intact and no temporary remains
+    (the exact message is checked below). The wait starts once the build has begun: a SIGINT
+    during the interpreter's imports ends any Python program with its own traceback."""
     out, old = existing
-    proc = _start(tmp_path, SLOW_YAML, out)
-    stderr = _signal_and_wait(proc, signal.SIGINT, lambda: bool(temporaries(out.parent)), 1.5)
-    assert proc.returncode != 0
-    assert "Traceback" not in stderr
+    marker = tmp_path / "marker"
+    proc = _start(tmp_path, SLOW_YAML, out, hook="mark-start")
+
+    def begun_a_second_ago() -> bool:
+        return marker.exists() and time.sleep(1.0) is None
+
+    stderr = _signal_and_wait(proc, signal.SIGINT, begun_a_second_ago, 60)
+    # 130, or killed by SIGINT (-2; a shell shows 130 for both): under `python -m`, as here, a
+    # KeyboardInterrupt that once left an exec() of source text (Numba compiles that way) makes
+    # CPython end the process with SIGINT after the CLI's clean exit (the `uavtl` script: 130)
+    assert proc.returncode in (130, -signal.SIGINT), stderr
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]  # the blank line: see test_cli.py
+    assert lines == ["error: interrupted"], stderr
+    assert temporaries(out.parent) == []
+    _check_old_file(out, old, small_cfg)
+
+
+def test_swallowed_sigint_still_ends_the_build(tmp_path, existing, small_cfg):
+    """A Ctrl-C whose KeyboardInterrupt library code drops (Numba's compiler, through ctypes)
+    must not let the build run on and replace the map: it ends as interrupted before the
+    temporary replaces the old file (before the fix: exit 0 and the new map in place)."""
+    out, old = existing
+    proc = _start(tmp_path, SMALL_YAML, out, hook="swallow-sigint")
+    _, stderr = proc.communicate(timeout=120)
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]  # the blank line: see test_cli.py
+    assert (proc.returncode, lines) == (130, ["error: interrupted"]), stderr
     assert temporaries(out.parent) == []
     _check_old_file(out, old, small_cfg)
 

@@ -1,13 +1,20 @@
 """deferred_sigint: a SIGINT inside the block is raised after it, and an ignored one stays
-ignored."""
+ignored. remembered_sigint: a SIGINT whose KeyboardInterrupt was swallowed is still raised by
+raise_if_interrupted, inside the CLI's block only."""
 
+import contextlib
 import os
 import signal
 import time
 
 import pytest
 
-from uavtl_cli.signals import deferred_sigint
+from uavtl_cli.signals import (
+    deferred_sigint,
+    interrupted,
+    raise_if_interrupted,
+    remembered_sigint,
+)
 
 
 def _send_sigint_and_wait() -> None:
@@ -33,6 +40,61 @@ def test_an_ignored_sigint_stays_ignored():
     try:
         with deferred_sigint():
             _send_sigint_and_wait()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _swallow_a_sigint() -> None:
+    """What ctypes does with an exception raised in a callback: print it and go on."""
+    with contextlib.suppress(KeyboardInterrupt):
+        _send_sigint_and_wait()
+
+
+@pytest.fixture
+def default_handler():
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_a_remembered_sigint_raises_as_usual(default_handler):
+    with remembered_sigint():
+        with pytest.raises(KeyboardInterrupt):
+            _send_sigint_and_wait()
+        assert interrupted()
+    assert not interrupted()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_swallowed_sigint_is_raised_at_the_next_check(default_handler):
+    with remembered_sigint():
+        raise_if_interrupted()  # nothing noted yet
+        _swallow_a_sigint()
+        with pytest.raises(KeyboardInterrupt):
+            raise_if_interrupted()
+    raise_if_interrupted()  # the block's end forgets it
+
+
+def test_outside_the_cli_block_nothing_is_noted(default_handler):
+    _swallow_a_sigint()
+    assert not interrupted()
+    raise_if_interrupted()  # a library caller that caught its Ctrl-C goes on undisturbed
+
+
+def test_a_deferred_sigint_inside_the_cli_block_is_noted(default_handler):
+    with remembered_sigint():
+        with pytest.raises(KeyboardInterrupt), deferred_sigint():
+            _send_sigint_and_wait()
+        assert interrupted()
+
+
+def test_an_ignored_sigint_stays_ignored_by_the_cli_block():
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with remembered_sigint():
+            _send_sigint_and_wait()
+            assert not interrupted()
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, previous)

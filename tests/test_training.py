@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -19,6 +20,7 @@ from tests.cli_helpers import cli_env, run_uavtl
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.maps.builder import build_city_map
+from uavtl_cli.signals import remembered_sigint
 from uavtl_cli.sim.world import world_from_city
 from uavtl_cli.training.loop import EPISODE_COLUMNS, Trainer, load_checkpoint
 from uavtl_cli.training.runs import RunDir, write_run_files
@@ -111,6 +113,31 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time):
     for name, state in best_a["modules"].items():
         for key, tensor in state.items():
             assert torch.equal(tensor, best_b["modules"][name][key]), (name, key)
+
+
+def test_a_swallowed_sigint_stops_training_before_the_next_episode(tmp_path, world):
+    """A Ctrl-C that Numba's compiler swallows (uavtl_cli/signals.py) still stops `uavtl train`
+    at the next episode, as a Ctrl-C there would; the run resumes from its checkpoint."""
+    w, scenario = world
+    run = RunDir(tmp_path / "run")
+    tcfg = _cfg("dueling")
+    write_run_files(run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "t"}, "x")
+
+    def swallow_after_three(finished, row, recent):
+        if finished == 3:
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+            except KeyboardInterrupt:
+                pass
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with remembered_sigint(), pytest.raises(KeyboardInterrupt):
+            Trainer(run, tcfg, w, scenario["evaluation"]).train(on_episode=swallow_after_three)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert [r["episode"] for r in _logs(run.root)] == ["0", "1", "2"]
 
 
 def test_long_start_share_draws_that_share_of_long_missions(tmp_path, world):

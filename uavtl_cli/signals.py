@@ -1,8 +1,16 @@
-"""Ctrl-C around compiled kernels.
+"""Ctrl-C around compiled kernels, and a Ctrl-C that library code swallows.
 
 A SIGINT that arrives while a Numba kernel runs can crash the interpreter when the kernel
 returns (a pending exception meets a returned tuple of arrays). ``deferred_sigint`` records the
 signal instead and raises ``KeyboardInterrupt`` once the kernel has returned.
+
+A SIGINT that arrives while Numba compiles runs Python's handler inside one of llvmlite's ctypes
+callbacks, and ctypes prints and drops any exception raised there ("Exception ignored on calling
+ctypes callback function"): the ``KeyboardInterrupt`` is lost and the command would run on to
+the end and exit 0 (seen with ``uavtl build-city``, which then replaced the map the user meant
+to keep). ``remembered_sigint`` (the CLI's handler) also notes every SIGINT, so
+``raise_if_interrupted`` at the points that commit work (before a map's ``os.replace``, between
+training episodes) and the CLI's exit still end the command as interrupted.
 """
 
 from __future__ import annotations
@@ -10,6 +18,42 @@ from __future__ import annotations
 import signal
 import threading
 from contextlib import contextmanager
+
+_noted: list[int] = []
+
+
+def _note_and_raise(signum, frame):
+    _noted.append(signum)
+    raise KeyboardInterrupt
+
+
+def interrupted() -> bool:
+    """Whether a SIGINT reached ``remembered_sigint``'s handler (raised or swallowed since)."""
+    return bool(_noted)
+
+
+def raise_if_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` if a noted SIGINT may have been swallowed. A no-op outside
+    ``remembered_sigint``, so library callers (a notebook that caught a Ctrl-C and goes on) are
+    never interrupted twice."""
+    if _noted:
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def remembered_sigint():
+    """For the CLI process: Ctrl-C raises ``KeyboardInterrupt`` as usual and is also noted (see
+    the module docstring). Off the main thread, or where SIGINT is ignored, nothing changes."""
+    off_main = threading.current_thread() is not threading.main_thread()
+    if off_main or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, _note_and_raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        _noted.clear()
 
 
 @contextmanager
@@ -27,4 +71,6 @@ def deferred_sigint():
     finally:
         signal.signal(signal.SIGINT, previous)
     if received:
+        if previous is _note_and_raise:
+            _noted.extend(received)
         raise KeyboardInterrupt

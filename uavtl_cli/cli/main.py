@@ -13,6 +13,7 @@ import click
 
 from uavtl_cli import __version__
 from uavtl_cli.errors import UavtlError
+from uavtl_cli.signals import interrupted, remembered_sigint
 
 
 class Interrupted(UavtlError):
@@ -57,6 +58,8 @@ class UavtlGroup(click.Group):
             if os.environ.get("UAVTL_DEBUG"):
                 raise
             _fail(f"internal error: {type(exc).__name__}: {exc} (set UAVTL_DEBUG=1 for details)", 1)
+        if interrupted():  # a Ctrl-C that library code swallowed (uavtl_cli/signals.py)
+            _fail("interrupted", 130)
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
@@ -94,4 +97,5 @@ _register()
 
 def main() -> None:
     """Console-script entry point."""
-    cli.main()
+    with remembered_sigint():
+        cli.main()

@@ -20,6 +20,7 @@ from uavtl_cli import __version__
 from uavtl_cli.config.scenario import config_hash, to_yaml
 from uavtl_cli.errors import CacheError
 from uavtl_cli.maps.builder import BandMap, CityMap, grid_shape
+from uavtl_cli.signals import raise_if_interrupted
 
 FORMAT = "uavtl-citymap"
 FORMAT_VERSION = 1
@@ -114,6 +115,7 @@ def write_city_map(city: CityMap, path: str | Path) -> Path:
                 bg.attrs["build_s"] = float(bm.build_s)
             f.flush()
             os.fsync(f.id.get_vfd_handle())
+        raise_if_interrupted()  # a Ctrl-C swallowed during the build keeps the old map
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -27,6 +27,7 @@ from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.seeding import rng_for
+from uavtl_cli.signals import raise_if_interrupted
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import World, sample_far_starts, sample_starts
 from uavtl_cli.training.curriculum import resolve_long_starts
@@ -379,6 +380,7 @@ class Trainer:
             for ep in range(done, total):
                 if stop_after is not None and ep - done >= stop_after:
                     return None
+                raise_if_interrupted()  # a Ctrl-C that Numba's compiler swallowed
                 stats = self.run_episode(batch)
                 self.agent.end_episode()
                 now = time.perf_counter()
