@@ -5,6 +5,8 @@ raise_if_interrupted, inside the CLI's block only."""
 import contextlib
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -98,3 +100,16 @@ def test_an_ignored_sigint_stays_ignored_by_the_cli_block():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize(("argv0", "one_line"), [("/venv/bin/uavtl", True), ("/bin/other", False)])
+def test_an_early_ctrl_c_in_the_uavtl_script_is_one_line(argv0, one_line):
+    """A Ctrl-C while the `uavtl` script still imports the package (before the CLI's handlers):
+    the script prints the CLI's line; any other program keeps Python's traceback."""
+    src = f"import sys; sys.argv[0] = {argv0!r}; import uavtl_cli; raise KeyboardInterrupt"
+    res = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True, timeout=120)
+    assert res.returncode == -signal.SIGINT  # CPython's exit for an uncaught Ctrl-C
+    if one_line:
+        assert res.stderr == "error: interrupted\n"
+    else:
+        assert "Traceback" in res.stderr and res.stderr.rstrip().endswith("KeyboardInterrupt")

@@ -21,4 +21,7 @@ def _register_gymnasium() -> None:
         gymnasium.register(id="uavtl/UAVPath-v0", entry_point="uavtl_cli.sim.env:UAVPathEnv")
 
 
+from uavtl_cli.signals import quiet_early_ctrl_c  # noqa: E402 - before the heavy imports
+
+quiet_early_ctrl_c()
 _register_gymnasium()

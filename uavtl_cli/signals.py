@@ -16,10 +16,30 @@ training episodes) and the CLI's exit still end the command as interrupted.
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from contextlib import contextmanager
+from pathlib import Path
 
 _noted: list[int] = []
+
+
+def quiet_early_ctrl_c() -> None:
+    """In the ``uavtl`` script only: an uncaught Ctrl-C prints the CLI's one line, not Python's
+    traceback. The script imports this package (NumPy and Gymnasium, about a second) before the
+    CLI's handlers exist; a Ctrl-C in that second used to end with a traceback. Any other
+    program that imports the package keeps its own ``sys.excepthook``."""
+    if Path(sys.argv[0]).stem != "uavtl":
+        return
+    previous = sys.excepthook
+
+    def hook(kind, value, tb):
+        if issubclass(kind, KeyboardInterrupt):
+            sys.stderr.write("error: interrupted\n")
+        else:
+            previous(kind, value, tb)
+
+    sys.excepthook = hook
 
 
 def _note_and_raise(signum, frame):
