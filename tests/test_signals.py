@@ -102,11 +102,24 @@ def test_an_ignored_sigint_stays_ignored_by_the_cli_block():
         signal.signal(signal.SIGINT, previous)
 
 
-@pytest.mark.parametrize(("argv0", "one_line"), [("/venv/bin/uavtl", True), ("/bin/other", False)])
-def test_an_early_ctrl_c_in_the_uavtl_script_is_one_line(argv0, one_line):
-    """A Ctrl-C while the `uavtl` script still imports the package (before the CLI's handlers):
-    the script prints the CLI's line; any other program keeps Python's traceback."""
-    src = f"import sys; sys.argv[0] = {argv0!r}; import uavtl_cli; raise KeyboardInterrupt"
+@pytest.mark.parametrize(
+    ("argv0", "orig_argv", "one_line"),
+    [
+        ("/venv/bin/uavtl", None, True),
+        ("/bin/other", None, False),
+        ("-m", ["python", "-m", "uavtl_cli", "train"], True),
+        ("-m", ["python", "-muavtl_cli"], True),
+        ("-m", ["python", "-m", "pytest", "uavtl_cli"], False),
+    ],
+)
+def test_an_early_ctrl_c_in_the_cli_is_one_line(argv0, orig_argv, one_line):
+    """A Ctrl-C while the `uavtl` script (or `python -m uavtl_cli`, whose argv[0] is "-m" while
+    the package is imported) still imports the package, before the CLI's handlers: the CLI
+    prints its line; any other program keeps Python's traceback."""
+    fake_orig = "" if orig_argv is None else f"sys.orig_argv = {orig_argv!r}; "
+    src = (
+        f"import sys; sys.argv[0] = {argv0!r}; {fake_orig}import uavtl_cli; raise KeyboardInterrupt"
+    )
     res = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True, timeout=120)
     assert res.returncode == -signal.SIGINT  # CPython's exit for an uncaught Ctrl-C
     if one_line:

@@ -27,9 +27,10 @@ _noted: list[int] = []
 def quiet_early_ctrl_c() -> None:
     """In the ``uavtl`` script only: an uncaught Ctrl-C prints the CLI's one line, not Python's
     traceback. The script imports this package (NumPy and Gymnasium, about a second) before the
-    CLI's handlers exist; a Ctrl-C in that second used to end with a traceback. Any other
-    program that imports the package keeps its own ``sys.excepthook``."""
-    if Path(sys.argv[0]).stem != "uavtl":
+    CLI's handlers exist; a Ctrl-C in that second used to end with a traceback. The same holds
+    for ``python -m uavtl_cli``. Any other program that imports the package keeps its own
+    ``sys.excepthook``."""
+    if not _started_as_the_cli(sys.argv, getattr(sys, "orig_argv", [])):
         return
     previous = sys.excepthook
 
@@ -40,6 +41,21 @@ def quiet_early_ctrl_c() -> None:
             previous(kind, value, tb)
 
     sys.excepthook = hook
+
+
+def _started_as_the_cli(argv: list[str], orig_argv: list[str]) -> bool:
+    """The ``uavtl`` script, or ``python -m uavtl_cli``: while ``-m`` imports the package,
+    ``sys.argv[0]`` is ``"-m"`` and only ``sys.orig_argv`` names the module."""
+    if argv and Path(argv[0]).stem == "uavtl":
+        return True
+    if not argv or argv[0] != "-m":
+        return False
+    for i, arg in enumerate(orig_argv):
+        if arg == "-m":
+            return orig_argv[i + 1 : i + 2] == ["uavtl_cli"]
+        if arg.startswith("-m"):  # python -muavtl_cli
+            return arg[2:] == "uavtl_cli"
+    return False
 
 
 def _note_and_raise(signum, frame):
