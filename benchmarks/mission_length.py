@@ -6,7 +6,9 @@ steps leaves the agent a 10 % detour; an agent that sees only its position canno
 limit is near. This tells failures of long missions (the time limit) from short ones (the
 budget). With several runs of one city and band (seeds, say) it also counts the solvable
 starts that every run fails and those only some fail: failures shared by all seeds are hard
-starts (the method's limit), failures of one seed only are that seed's accident.
+starts (the method's limit), failures of one seed only are that seed's accident. Each pair of
+runs of one city and band gets the starts only one of them solves and McNemar's exact p-value,
+the test that says whether two configurations differ on the same starts.
 
     python benchmarks/mission_length.py --workdir WORKDIR RUN [RUN ...] [--checkpoint best]
 """
@@ -14,10 +16,12 @@ starts (the method's limit), failures of one seed only are that seed's accident.
 from __future__ import annotations
 
 import sys
+from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 
+from uavtl_cli.evaluation.metrics import paired_success_test
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.oracle import oracle_steps
 
@@ -50,6 +54,7 @@ def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> tuple[list
 def main() -> None:
     args = runs_parser(__doc__).parse_args()
     successes: dict[tuple[str, str], list[np.ndarray]] = {}
+    names: dict[tuple[str, str], list[str]] = {}
     solvable_of: dict[tuple[str, str], np.ndarray] = {}
     for name, agent, world, config in load_runs(args):
         ev = config["scenario"]["evaluation"]
@@ -57,6 +62,7 @@ def main() -> None:
         rows, success_mask = by_mission_length(agent, world, starts, ev["seed"])
         key = (world.env, world.band)
         successes.setdefault(key, []).append(success_mask)
+        names.setdefault(key, []).append(name)
         solvable_of[key] = oracle_steps(world, starts) >= 0
         print(
             f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} standard starts"
@@ -79,6 +85,9 @@ def main() -> None:
                 f"{every.sum()}, by some but not all {(some & ~every).sum()}; normalised success "
                 f"if each start took its best run {1 - every.sum() / solvable.sum():.3f}"
             )
+            for (i, a), (j, b) in combinations(enumerate(names[(env, band)]), 2):
+                only_a, only_b, p = paired_success_test(masks[i], masks[j])
+                print(f"  {a} vs {b}: only {a} {only_a}, only {b} {only_b}, McNemar p {p:.3f}")
 
 
 if __name__ == "__main__":

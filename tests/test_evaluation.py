@@ -1,15 +1,17 @@
-"""Evaluation protocol: shared starts, the JSON schema, Wilson intervals, table files."""
+"""Evaluation protocol: shared starts, the JSON schema, Wilson intervals, the paired test,
+table files."""
 
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from tests.worlds import make_world
 from uavtl_cli.evaluation.evaluate import evaluate
-from uavtl_cli.evaluation.metrics import wilson_interval
+from uavtl_cli.evaluation.metrics import paired_success_test, wilson_interval
 from uavtl_cli.evaluation.rollout import evaluation_starts
 from uavtl_cli.evaluation.tables import write_tables
 from uavtl_cli.policies import make_yardstick
@@ -47,6 +49,33 @@ def test_wilson_interval(k, n):
     assert lo == pytest.approx(max(want[0], 0.0), abs=1e-9)
     assert hi == pytest.approx(min(want[1], 1.0), abs=1e-9)
     assert wilson_interval(50, 100) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+
+
+def _mcnemar_exact(b, c):
+    """The exact McNemar p-value from its closed form: twice the smaller binomial tail."""
+    n, k = b + c, min(b, c)
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2**n
+    return min(1.0, 2 * tail)
+
+
+@pytest.mark.parametrize(
+    ("only_a", "only_b", "both", "neither"),
+    [(12, 6, 380, 102), (0, 9, 5, 1), (7, 7, 3, 0), (30, 0, 0, 0)],
+)
+def test_paired_success_test_is_mcnemars_exact_test(only_a, only_b, both, neither):
+    rng = np.random.default_rng(only_a * 100 + only_b)
+    pairs = [(1, 0)] * only_a + [(0, 1)] * only_b + [(1, 1)] * both + [(0, 0)] * neither
+    a, b = np.array(pairs, dtype=bool)[rng.permutation(len(pairs))].T
+    got = paired_success_test(a, b)
+    assert got[:2] == (only_a, only_b)
+    assert got[2] == pytest.approx(_mcnemar_exact(only_a, only_b), rel=1e-9)
+    assert paired_success_test(b, a)[2] == pytest.approx(got[2], rel=1e-12)  # symmetric
+
+
+def test_paired_success_test_needs_the_same_starts():
+    assert paired_success_test(np.ones(5, bool), np.ones(5, bool)) == (0, 0, 1.0)
+    with pytest.raises(ValueError, match="same starts"):
+        paired_success_test(np.ones(5, bool), np.ones(4, bool))
 
 
 def _world():

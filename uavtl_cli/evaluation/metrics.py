@@ -16,6 +16,20 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return float(ci.low), float(ci.high)
 
 
+def paired_success_test(a: np.ndarray, b: np.ndarray) -> tuple[int, int, float]:
+    """Two policies flown from the same starts: the starts only ``a`` solves, those only ``b``
+    solves, and the exact McNemar p-value (two-sided binomial test of the discordant starts).
+    Why: two success rates of 500 starts each that differ by 0.01 tell nothing unpaired (Fisher
+    p about 0.7); pairing by start removes the starts both solve or both fail."""
+    a, b = np.asarray(a, dtype=bool), np.asarray(b, dtype=bool)
+    if a.shape != b.shape:
+        raise ValueError(f"paired outcomes need the same starts: shapes {a.shape} and {b.shape}")
+    only_a, only_b = int((a & ~b).sum()), int((b & ~a).sum())
+    if only_a + only_b == 0:
+        return 0, 0, 1.0
+    return only_a, only_b, float(binomtest(only_a, only_a + only_b).pvalue)
+
+
 def _nan_to_none(value: float) -> float | None:
     return None if value is None or not np.isfinite(value) else float(value)
 
