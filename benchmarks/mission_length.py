@@ -53,16 +53,14 @@ def by_mission_length(agent, world, starts: np.ndarray, seed: int) -> tuple[list
 
 def main() -> None:
     args = runs_parser(__doc__).parse_args()
-    successes: dict[tuple[str, str], list[np.ndarray]] = {}
-    names: dict[tuple[str, str], list[str]] = {}
+    successes: dict[tuple[str, str], list[tuple[str, np.ndarray]]] = {}
     solvable_of: dict[tuple[str, str], np.ndarray] = {}
     for name, agent, world, config in load_runs(args):
         ev = config["scenario"]["evaluation"]
         starts = evaluation_starts(world, ev["episodes"], ev["seed"])
         rows, success_mask = by_mission_length(agent, world, starts, ev["seed"])
         key = (world.env, world.band)
-        successes.setdefault(key, []).append(success_mask)
-        names.setdefault(key, []).append(name)
+        successes.setdefault(key, []).append((name, success_mask))
         solvable_of[key] = oracle_steps(world, starts) >= 0
         print(
             f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} standard starts"
@@ -76,8 +74,9 @@ def main() -> None:
         solvable = sum(r["starts"] for r in rows[:-1])
         success = sum(r["successes"] for r in rows)
         print(f"  normalised success {success / solvable:.3f}")
-    for (env, band), masks in successes.items():
-        if len(masks) > 1:
+    for (env, band), runs in successes.items():
+        if len(runs) > 1:
+            masks = [mask for _, mask in runs]
             ok, solvable = np.array(masks), solvable_of[(env, band)]
             every, some = (~ok).all(0) & solvable, (~ok).any(0) & solvable
             print(
@@ -85,8 +84,8 @@ def main() -> None:
                 f"{every.sum()}, by some but not all {(some & ~every).sum()}; normalised success "
                 f"if each start took its best run {1 - every.sum() / solvable.sum():.3f}"
             )
-            for (i, a), (j, b) in combinations(enumerate(names[(env, band)]), 2):
-                only_a, only_b, p = paired_success_test(masks[i], masks[j])
+            for (a, mask_a), (b, mask_b) in combinations(runs, 2):
+                only_a, only_b, p = paired_success_test(mask_a, mask_b)
                 print(f"  {a} vs {b}: only {a} {only_a}, only {b} {only_b}, McNemar p {p:.3f}")
 
 
