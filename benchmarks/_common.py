@@ -67,7 +67,7 @@ def runs_parser(doc: str):
     from uavtl_cli.training.load import CHECKPOINTS
 
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
-    ap.add_argument("runs", nargs="+")
+    ap.add_argument("runs", nargs="+", help="run names; RUN@best or RUN@latest picks a checkpoint")
     ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
     ap.add_argument("--checkpoint", choices=CHECKPOINTS, default="latest")
     return ap
@@ -87,17 +87,24 @@ def one_line_errors():
 
 
 def load_runs(args):
-    """(name, agent, world, config) of each of ``args.runs``, at one torch thread."""
+    """(name, agent, world, config) of each of ``args.runs``, at one torch thread. A run
+    written ``RUN@CHECKPOINT`` (``highrise-robust-s0@best``) loads that checkpoint instead of
+    ``--checkpoint``'s, so a run's final weights and its best.pt can be compared on the same
+    starts. The name yielded is the agent's ``run``: RUN for the latest weights, RUN@best for
+    best.pt, whichever way it was asked for."""
     import torch
 
     from uavtl_cli.training.load import find_run, load_trained
 
     torch.set_num_threads(1)
     for name in args.runs:
+        run_name, _, checkpoint = name.partition("@")
         with one_line_errors():
-            run = find_run(args.workdir, name)
-            agent, world, config = load_trained(run, args.workdir, checkpoint=args.checkpoint)
-        yield name, agent, world, config
+            run = find_run(args.workdir, run_name)
+            agent, world, config = load_trained(
+                run, args.workdir, checkpoint=checkpoint or args.checkpoint
+            )
+        yield agent.run, agent, world, config
 
 
 def load_run(args, robust: bool = False):

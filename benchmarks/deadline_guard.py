@@ -10,7 +10,7 @@ without the guard on the standard starts, and McNemar's test of the paired succe
 ``--release-margin M`` the guard lets go once a flight has used d_th - M failures, so a flight
 near its budget goes back to the learned (radio-aware) policy.
 
-    python benchmarks/deadline_guard.py --workdir WORKDIR RUN [RUN ...] [--checkpoint best]
+    python benchmarks/deadline_guard.py --workdir WORKDIR RUN[@best] [RUN ...] [--checkpoint best]
         [--release-margin M]
 """
 
@@ -76,7 +76,7 @@ def main() -> None:
         guarded = rollout(DeadlineGuard(agent, world, release), world, starts, ev["seed"])
         only_plain, only_guarded, p = paired_success_test(plain.success, guarded.success)
         turned = plain.timeout & ~plain.violation & solvable_start
-        print(f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} starts")
+        print(f"{name}, {world.env}/{world.band}, {len(starts)} starts")
         print(f"  plain:   {summary(plain, solvable)}")
         print(f"  guarded: {summary(guarded, solvable)} (release at {release} failures)")
         print(

@@ -10,7 +10,7 @@ starts (the method's limit), failures of one seed only are that seed's accident.
 runs of one city and band gets the starts only one of them solves and McNemar's exact p-value,
 the test that says whether two configurations differ on the same starts.
 
-    python benchmarks/mission_length.py --workdir WORKDIR RUN [RUN ...] [--checkpoint best]
+    python benchmarks/mission_length.py --workdir WORKDIR RUN[@best] [RUN[@best] ...] [--checkpoint best]
 """
 
 from __future__ import annotations
@@ -62,9 +62,7 @@ def main() -> None:
         key = (world.env, world.band)
         successes.setdefault(key, []).append((name, success_mask))
         solvable_of[key] = oracle_steps(world, starts) >= 0
-        print(
-            f"{name} ({args.checkpoint}), {world.env}/{world.band}, {len(starts)} standard starts"
-        )
+        print(f"{name}, {world.env}/{world.band}, {len(starts)} standard starts")
         print("  oracle steps  starts  successes  timeouts  violations")
         for r in rows:
             print(
