@@ -10,7 +10,7 @@ starts (the method's limit), failures of one seed only are that seed's accident.
 runs of one city and band gets the starts only one of them solves and McNemar's exact p-value,
 the test that says whether two configurations differ on the same starts.
 
-    python benchmarks/mission_length.py --workdir WORKDIR RUN[@best] [RUN[@best] ...] [--checkpoint best]
+    python benchmarks/mission_length.py --workdir WORKDIR RUN[@best] [RUN ...] [--checkpoint best]
 """
 
 from __future__ import annotations
