@@ -60,6 +60,27 @@ def test_eval_writes_four_files_and_table(work):
     assert {p.name for p in out.iterdir()} == {"eval.json", "eval.csv", "eval.md", "eval.tex"}
 
 
+def test_eval_priced_tree_yardstick_on_request(work):
+    out = work / "ev-tree"
+    res = uavtl(
+        "eval",
+        "--scenario",
+        str(work / "tiny.yaml"),
+        "--policy",
+        "oracle",
+        "--policy",
+        "priced-tree",
+        "--out",
+        str(out),
+        workdir=work,
+    )
+    assert res.returncode == 0, res.stderr
+    oracle, tree = json.loads((out / "eval.json").read_text())["rows"]
+    assert tree["policy"] == "priced-tree"
+    # the oracle solves every start that any policy can; a position-only table cannot beat it
+    assert 0 < tree["success_rate"] <= oracle["success_rate"]
+
+
 def test_plot_paths_and_check_city(work):
     png = work / "p.png"
     res = uavtl(

@@ -35,7 +35,7 @@ map_option = click.option(
     "policies",
     multiple=True,
     metavar="NAME",
-    help="oracle, greedy or random; repeat for one table.",
+    help="oracle, greedy, random or priced-tree; repeat for one table.",
 )
 @click.option(
     "--run",
@@ -327,7 +327,9 @@ def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
 @city_options
 @band_option
 @map_option
-@click.option("--policy", default="oracle", show_default=True, help="oracle, greedy or random.")
+@click.option(
+    "--policy", default="oracle", show_default=True, help="oracle, greedy, random or priced-tree."
+)
 @click.option(
     "--starts",
     "n_starts",

@@ -1,10 +1,12 @@
-"""Policies behind one interface: the yardsticks (oracle, greedy, random) and trained agents."""
+"""Policies behind one interface: the yardsticks (oracle, greedy, random; and the priced tree on
+request) and trained agents."""
 
 from __future__ import annotations
 
 from uavtl_cli.errors import BadInputError
 
-YARDSTICKS = ("oracle", "greedy", "random")
+YARDSTICKS = ("oracle", "greedy", "random")  # evaluated beside every run
+EXTRA_YARDSTICKS = ("priced-tree",)  # only when named (``uavtl eval --policy priced-tree``)
 
 
 def make_yardstick(name: str):
@@ -21,4 +23,9 @@ def make_yardstick(name: str):
         from uavtl_cli.policies.yardsticks import RandomPolicy
 
         return RandomPolicy()
-    raise BadInputError(f"unknown policy '{name}' (choose from {', '.join(YARDSTICKS)})")
+    if name == "priced-tree":
+        from uavtl_cli.policies.priced_tree import PricedTreePolicy
+
+        return PricedTreePolicy()
+    names = ", ".join(YARDSTICKS + EXTRA_YARDSTICKS)
+    raise BadInputError(f"unknown policy '{name}' (choose from {names})")

@@ -1,0 +1,257 @@
+"""How much of the oracle's success can a policy that sees only its position reach at all?
+
+The oracle (spec 7) plans each start on its own and tracks the failures it has used, so two of
+its flights may cross the same cell and leave it in different directions. A trained agent's
+greedy policy is a function of the position only: one action per place, whatever the start and
+the failures so far. This builds such position-only policies from the map (yardsticks, never
+seen by an agent) and scores them on the standard starts, as the oracle's normalised success
+is scored:
+
+- **Priced trees** (``uavtl_cli.policies.priced_tree``, the ``priced-tree`` yardstick of
+  ``uavtl eval``): value iteration over the cells for the agents' own objective, moves plus
+  lambda x failures (the simulator's per-move cost c, discount alpha), one table of actions
+  per lambda; the best lambda of the grid on the fitting starts.
+- **Repaired tables**: the best priced tree, then, for each fitting start that it fails and the
+  oracle solves, the oracle's actions written along that start's oracle path, kept only where
+  the fitting starts' successes rise. A greedy local search, so a lower bound on the best
+  position-only table, not the best itself. Fitted on starts of their own stream and scored on
+  the standard starts (what a policy that generalises could reach), and fitted on the standard
+  starts themselves (an optimistic figure: the table has seen the test set).
+
+Each table is scored by a Numba loop with the simulator's rules (lattice positions, moves that
+leave the area or enter a no-fly cell spent in place, the failure of every cell entered, the
+exact goal square), checked against ``rollout`` on the standard starts. Trained runs given as
+RUN (or RUN@best) are scored on the same starts for comparison.
+
+    python benchmarks/position_only_ceiling.py --workdir WORKDIR [--env highrise] [--band sub6]
+        [--lambdas 0 0.25 0.5 1 2 4 8] [--fit-starts 2000] [--passes 4] [RUN ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+
+from uavtl_cli.config.scenario import load_scenario
+from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
+from uavtl_cli.policies.oracle import oracle_path, oracle_steps
+from uavtl_cli.policies.priced_tree import PricedTreePolicy, priced_tree
+from uavtl_cli.seeding import rng_for
+from uavtl_cli.sim.env import load_world
+from uavtl_cli.sim.world import World, sample_starts
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import load_runs, one_line_errors  # noqa: E402
+
+
+@nb.njit(cache=True)
+def _score(
+    table,
+    starts,
+    failure,
+    no_fly,
+    moves,
+    step,
+    area,
+    cell,
+    goal_x,
+    goal_y,
+    goal_w,
+    max_steps,
+    budget,
+):
+    """(success, failures, reached) of the table's flights, with the simulator's rules."""
+    ny, nx = failure.shape
+    n = starts.shape[0]
+    success = np.zeros(n, dtype=np.bool_)
+    reached = np.zeros(n, dtype=np.bool_)
+    fails = np.zeros(n, dtype=np.int64)
+    for k in range(n):
+        x0, y0 = starts[k, 0], starts[k, 1]
+        i, j, f = 0, 0, 0
+        for _ in range(max_steps):
+            x, y = x0 + step * i, y0 + step * j
+            cx, cy = min(int(x / cell), nx - 1), min(int(y / cell), ny - 1)
+            a = table[cy, cx]
+            ti, tj = i + moves[a, 0], j + moves[a, 1]
+            tx, ty = x0 + step * ti, y0 + step * tj
+            if 0.0 <= tx < area and 0.0 <= ty < area:
+                qx, qy = min(int(tx / cell), nx - 1), min(int(ty / cell), ny - 1)
+                if no_fly[qy, qx] == 0:
+                    i, j = ti, tj
+            x, y = x0 + step * i, y0 + step * j
+            cx, cy = min(int(x / cell), nx - 1), min(int(y / cell), ny - 1)
+            f += failure[cy, cx]
+            if abs(x - goal_x) <= goal_w and abs(y - goal_y) <= goal_w:
+                reached[k] = True
+                break
+        fails[k] = f
+        success[k] = reached[k] and f <= budget
+    return success, fails, reached
+
+
+def score(world: World, table: np.ndarray, starts: np.ndarray):
+    return _score(
+        table,
+        np.ascontiguousarray(starts, dtype=np.float64),
+        world.failure,
+        world.no_fly,
+        world.moves,
+        world.step_m,
+        world.area_m,
+        world.cell_size_m,
+        world.goal_m[0],
+        world.goal_m[1],
+        world.goal_half_width_m,
+        world.max_steps,
+        world.failure_budget,
+    )
+
+
+class TablePolicy(PricedTreePolicy):
+    """Flies a given table of actions (one per cell), as the priced tree flies its own."""
+
+    name = "position-only table"
+
+    def __init__(self, table: np.ndarray):
+        self.table = table
+
+    def reset(self, world: World, starts: np.ndarray, rng: np.random.Generator) -> None:
+        self.world = world
+
+
+def oracle_cells(world: World, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(iy, ix, action) of the cells the oracle's path acts from, in order."""
+    _, actions = oracle_path(world, start)
+    offset = np.zeros(2, dtype=np.int64)
+    iys, ixs = [], []
+    for a in actions:
+        pos = start + world.step_m * offset
+        ix, iy = world.cell_of(pos[0:1], pos[1:2])
+        iys.append(int(iy[0]))
+        ixs.append(int(ix[0]))
+        target = offset + world.moves[a]
+        tpos = start + world.step_m * target
+        if 0.0 <= tpos[0] < world.area_m and 0.0 <= tpos[1] < world.area_m:
+            tx, ty = world.cell_of(tpos[0:1], tpos[1:2])
+            if world.no_fly[ty[0], tx[0]] == 0:
+                offset = target
+    return np.array(iys, dtype=np.int64), np.array(ixs, dtype=np.int64), actions
+
+
+def repair(world: World, table: np.ndarray, starts: np.ndarray, passes: int, seed: int):
+    """Greedy local search: write a failed start's oracle route into the table where that
+    raises the successes on ``starts``. Returns (table, successes after each pass)."""
+    table = table.copy()
+    solvable = oracle_steps(world, starts) >= 0
+    routes = {}
+    best = int(score(world, table, starts)[0].sum())
+    history = [best]
+    order_rng = rng_for(seed, "bench.position_only_ceiling.order")
+    for _ in range(passes):
+        ok = score(world, table, starts)[0]
+        candidates = np.flatnonzero(solvable & ~ok)
+        order_rng.shuffle(candidates)
+        improved = False
+        for k in candidates:
+            if k not in routes:
+                routes[k] = oracle_cells(world, starts[k])
+            iy, ix, act = routes[k]
+            old = table[iy, ix].copy()
+            table[iy, ix] = act
+            now = int(score(world, table, starts)[0].sum())
+            if now > best:
+                best, improved = now, True
+            else:
+                table[iy, ix] = old
+        history.append(best)
+        if not improved:
+            break
+    return table, history
+
+
+def summary(world: World, table: np.ndarray, starts: np.ndarray, oracle_ok: np.ndarray) -> str:
+    ok, fails, reached = score(world, table, starts)
+    violation = fails > world.failure_budget
+    return (
+        f"success {ok.mean():.3f}, normalised {ok.sum() / max(oracle_ok.sum(), 1):.3f}, "
+        f"violations {violation.mean():.3f}, timeouts {(~reached).mean():.3f}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="*", help="trained runs to score on the same starts (RUN@best)")
+    ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
+    ap.add_argument("--env", default="highrise")
+    ap.add_argument("--band", default="sub6")
+    ap.add_argument("--checkpoint", default="latest", choices=["latest", "best"])
+    ap.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.25, 0.5, 1, 2, 4, 8])
+    ap.add_argument("--discount", type=float, default=0.99)
+    ap.add_argument("--fit-starts", type=int, default=2000)
+    ap.add_argument("--passes", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    if not 0.0 < args.discount <= 1.0:
+        raise SystemExit("error: --discount must be in (0, 1]")
+    if args.fit_starts < 1 or args.passes < 0:
+        raise SystemExit("error: --fit-starts must be >= 1 and --passes >= 0")
+    with one_line_errors():
+        world = load_world(args.env, args.band, workdir=str(args.workdir))
+        ev = load_scenario(args.env)["evaluation"]
+    t0 = time.perf_counter()
+    std = evaluation_starts(world, ev["episodes"], ev["seed"])
+    fit = sample_starts(world, args.fit_starts, rng_for(args.seed, "bench.position_only_ceiling"))
+    oracle_std = oracle_steps(world, std) >= 0
+    oracle_fit = oracle_steps(world, fit) >= 0
+    print(f"{args.env} / {args.band}, d_th {world.failure_budget}, N_max {world.max_steps}")
+    print(
+        f"oracle (start-aware): success {oracle_std.mean():.3f} on the {len(std)} standard starts"
+    )
+    print(f"priced trees (discount {args.discount}), fitting / standard starts:")
+    trees = {}
+    for lam in args.lambdas:
+        trees[lam] = priced_tree(world, lam, args.discount)
+        fit_ok = score(world, trees[lam], fit)[0]
+        print(
+            f"  lambda {lam:g}: fitting normalised {fit_ok.sum() / oracle_fit.sum():.3f}; "
+            f"standard {summary(world, trees[lam], std, oracle_std)}"
+        )
+    best_lam = max(args.lambdas, key=lambda lam: score(world, trees[lam], fit)[0].sum())
+    tree = trees[best_lam]
+    check = rollout(TablePolicy(tree), world, std)
+    if not np.array_equal(check.success, score(world, tree, std)[0]):
+        raise SystemExit("error: the fast scorer disagrees with the simulator")
+    print(f"best priced tree on the fitting starts: lambda {best_lam:g} (checked by rollout)")
+    fitted, hist = repair(world, tree, fit, args.passes, args.seed)
+    print(
+        f"repaired on {len(fit)} fitting starts (successes per pass {hist}): "
+        f"standard {summary(world, fitted, std, oracle_std)}"
+    )
+    seen, hist = repair(world, tree, std, args.passes, args.seed)
+    print(
+        f"repaired on the standard starts themselves (optimistic; {hist}): "
+        f"{summary(world, seen, std, oracle_std)}"
+    )
+    check = rollout(TablePolicy(seen), world, std)
+    if not np.array_equal(check.success, score(world, seen, std)[0]):
+        raise SystemExit("error: the fast scorer disagrees with the simulator")
+    for name, agent, run_world, _ in load_runs(args):
+        if run_world.config_sha256 != world.config_sha256 or run_world.band != world.band:
+            raise SystemExit(f"error: run {name} is not of {args.env} / {args.band}")
+        eps = rollout(agent, world, std)
+        print(
+            f"{name}: success {eps.success.mean():.3f}, normalised "
+            f"{eps.success.sum() / oracle_std.sum():.3f}, violations {eps.violation.mean():.3f}, "
+            f"timeouts {eps.timeout.mean():.3f}"
+        )
+    print(f"({time.perf_counter() - t0:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()
