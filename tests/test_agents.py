@@ -280,6 +280,36 @@ def test_explore_temperature_from_starts_the_softening_at_that_episode():
         resolve_training({"algo": "robust", "robust": {"explore_temperature_from": -1}})
 
 
+def test_count_bonus_draws_the_seldom_tried_actions_more_often():
+    """robust.count_bonus = kappa draws training actions from softmax(log pi + kappa /
+    sqrt(1 + N)), N the agent's own moves per (lattice cell, action), counted as it observes."""
+    from uavtl_cli.agents.robust import count_boosted
+
+    p = np.array([0.94, 0.03, 0.02, 0.01])
+    same = count_boosted(p, np.array([7, 7, 7, 7]), 3.0)
+    assert np.allclose(same, p)  # equal counts: the bonus cancels
+    counts = np.array([400, 0, 3, 0])
+    want = p * np.exp(3.0 / np.sqrt(1.0 + counts))
+    assert np.allclose(count_boosted(p, counts, 3.0), want / want.sum())
+    assert count_boosted(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(4), 3.0)[1] == 0.0
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    agent = _agent(world, count_bonus=3.0)
+    assert agent.visit_counts.shape == (10, 10, 4) and agent.visit_counts.sum() == 0
+    obs = np.array([0.34, 0.61], dtype=np.float32)  # lattice cell (3, 6) of this 100 m world
+    agent.observe(obs, 2, 0.5, 0.0, -0.5, np.array([0.34, 0.71], np.float32), False, False)
+    assert agent.visit_counts[3, 6, 2] == 1 and agent.visit_counts.sum() == 1
+    agent.visit_counts[3, 6] = [400, 0, 3, 0]
+    with torch.no_grad():
+        pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+    draws = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+    expected = count_boosted(pi, agent.visit_counts[3, 6], 3.0)
+    assert np.abs(draws - expected).max() < 0.03
+    assert np.abs(expected - pi).max() > 0.1  # the bonus shifts the draws measurably
+    assert _agent(world).visit_counts is None  # off by default: no counts kept
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"count_bonus": -1.0}})
+
+
 def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argmax():
     """dueling.explore_temperature = tau draws the non-random actions from softmax(Q / tau),
     tau annealed linearly to 0 over epsilon_fraction: the frequencies match softmax(Q / tau)

@@ -59,14 +59,17 @@ def world():
     return world_from_city(build_city_map(cfg), "sub6"), cfg
 
 
-def _cfg(algo, observe_time=False):
-    return resolve_training({**SMALL, "algo": algo, "observe_time": observe_time})
+def _cfg(algo, observe_time=False, robust=None):
+    cfg = {**SMALL, "algo": algo, "observe_time": observe_time}
+    if robust:
+        cfg["robust"] = {**SMALL.get("robust", {}), **robust}
+    return resolve_training(cfg)
 
 
-def _train(root: Path, world, algo, stop_after=None, observe_time=False):
+def _train(root: Path, world, algo, stop_after=None, observe_time=False, robust=None):
     w, scenario = world
     run = RunDir(root)
-    tcfg = _cfg(algo, observe_time)
+    tcfg = _cfg(algo, observe_time, robust)
     if not run.config.exists():
         write_run_files(
             run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "tiny"}, "x"
@@ -85,15 +88,22 @@ def _evals(run: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize(
-    ("algo", "observe_time"), [("robust", False), ("dueling", False), ("robust", True)]
+    ("algo", "observe_time", "robust"),
+    [
+        ("robust", False, None),
+        ("dueling", False, None),
+        ("robust", True, None),
+        ("robust", False, {"count_bonus": 2.0}),  # the visit counts are state to resume too
+    ],
 )
-def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time):
-    full = _train(tmp_path / "full", world, algo, observe_time=observe_time)
+def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust):
+    full = _train(tmp_path / "full", world, algo, observe_time=observe_time, robust=robust)
     # "killed" after 12 episodes: the last checkpoint is at 10, episodes 10-11 are logged twice
     # unless the resume cuts them back
-    assert _train(tmp_path / "cut", world, algo, stop_after=12, observe_time=observe_time) is None
+    cut = _train(tmp_path / "cut", world, algo, 12, observe_time=observe_time, robust=robust)
+    assert cut is None
     assert len(_logs(tmp_path / "cut")) == 12
-    resumed = _train(tmp_path / "cut", world, algo, observe_time=observe_time)
+    resumed = _train(tmp_path / "cut", world, algo, observe_time=observe_time, robust=robust)
     assert _logs(tmp_path / "cut") == _logs(tmp_path / "full")
     assert [r["episode"] for r in _logs(tmp_path / "full")] == [str(i) for i in range(14)]
     assert _evals(tmp_path / "cut") == _evals(tmp_path / "full")
@@ -102,7 +112,15 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time):
     for name, state in a["modules"].items():
         for key, tensor in state.items():
             assert torch.equal(tensor, b["modules"][name][key]), (name, key)
+    counts_a, counts_b = (
+        a["counters"].pop("visit_counts", None),
+        b["counters"].pop("visit_counts", None),
+    )
     assert a["counters"] == b["counters"]
+    if robust:  # counted, and the same after the resume
+        assert counts_a.sum() > 0 and torch.equal(counts_a, counts_b)
+    else:
+        assert counts_a is None and counts_b is None
     assert {**full, "run": None} == {**resumed, "run": None}
     assert _csv(tmp_path / "cut" / "metrics" / "select.csv") == _csv(
         tmp_path / "full" / "metrics" / "select.csv"

@@ -50,6 +50,7 @@ from uavtl_cli.agents.networks import (
 from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
 from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.policies.yardsticks import greedy_actions
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
@@ -67,6 +68,16 @@ class Prefetch:
     both: torch.Tensor  # s, then s'
     features: torch.Tensor  # the encoded ``both``
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
+
+
+def count_boosted(p: np.ndarray, counts: np.ndarray, bonus: float) -> np.ndarray:
+    """softmax(log p + bonus / sqrt(1 + N(a))): the policy with the actions it has taken least
+    often from this place drawn more often (a count-based optimism in the behaviour only, as
+    UCB draws it; an action that pi_hat gives probability 0 keeps it)."""
+    with np.errstate(divide="ignore"):
+        logits = np.log(p) + bonus / np.sqrt(1.0 + counts)
+    q = np.exp(logits - logits.max())
+    return q / q.sum()
 
 
 def softened(p: np.ndarray, temperature: float) -> np.ndarray:
@@ -106,6 +117,12 @@ class RobustDDQN(Agent):
         self.prefetched: Prefetch | None = None  # the next update's batch, drawn early
         self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
         self.policy_loss = float("nan")  # the latest in-process distillation loss
+        # the agent's own training moves per (lattice cell, action), for robust.count_bonus:
+        # cells of one move from the area's size and the step, the geometry alone
+        self.visit_counts: np.ndarray | None = None
+        if self.count_bonus > 0:
+            side = int(np.ceil(world.area_m / world.step_m))
+            self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
@@ -142,6 +159,17 @@ class RobustDDQN(Agent):
     def straight_share(self) -> float:
         # configs made before the key existed drew every training move from pi_hat
         return float(self.cfg["robust"].get("straight_share", 0.0))
+
+    @property
+    def count_bonus(self) -> float:
+        return float(self.cfg["robust"].get("count_bonus", 0.0))  # older configs: none
+
+    def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
+        """The lattice cell (one move wide) of an observation, for the visit counts."""
+        side = self.visit_counts.shape[0]
+        cell = np.floor(np.asarray(obs[:2], np.float64) * self.world.area_m / self.world.step_m)
+        ix, iy = np.clip(cell.astype(np.int64), 0, side - 1)
+        return int(ix), int(iy)
 
     @property
     def twin_constraint(self) -> bool:
@@ -263,6 +291,9 @@ class RobustDDQN(Agent):
         temperature = self.explore_temperature()
         if temperature != 1.0:
             p = softened(p, temperature)
+        if self.visit_counts is not None:
+            ix, iy = self.visit_cell(obs)
+            p = count_boosted(p, self.visit_counts[ix, iy], self.count_bonus)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
 
     def straight_move(self, obs: np.ndarray) -> int:
@@ -297,6 +328,9 @@ class RobustDDQN(Agent):
         # or the config keeps the earlier order
         ahead = self.act_ahead and not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
+        if self.visit_counts is not None:  # every training move, the teacher's advice too
+            ix, iy = self.visit_cell(obs)
+            self.visit_counts[ix, iy, int(action)] += 1
         cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         if self.timeout_cost > 0 and truncated and not terminated:
             cost = cost + self.prior.timeout_terminal_cost(next_obs)  # not arriving has a price
@@ -509,7 +543,16 @@ class RobustDDQN(Agent):
                 self.q_d2_target.load_state_dict(self.q_d2.state_dict())
 
     def extra_counters(self) -> dict:
-        return {"eps": self.eps}
+        if self.visit_counts is None:
+            return {"eps": self.eps}  # checkpoints as before the counts existed
+        return {"eps": self.eps, "visit_counts": torch.from_numpy(self.visit_counts.copy())}
 
     def load_extra_counters(self, counters: dict) -> None:
         self.eps = float(counters["eps"])
+        if self.visit_counts is not None:
+            counts = counters.get("visit_counts")
+            if counts is None or tuple(counts.shape) != self.visit_counts.shape:
+                raise BadInputError("the checkpoint has no visit counts of this run's shape")
+            if torch.is_tensor(counts):
+                counts = counts.cpu().numpy()
+            self.visit_counts = np.array(counts, dtype=np.int64)

@@ -215,6 +215,15 @@ TRAIN_SCHEMA: Schema = {
             "late exploration for an agent locked into its routes once pi_hat is sharp",
             0,
         ),
+        "count_bonus": Field(
+            "float",
+            0.0,
+            "kappa: training draws its actions from softmax(log pi + kappa / sqrt(1 + N)), N the "
+            "agent's own training moves with that action from that lattice cell (one move wide, "
+            "the geometry alone), so the actions it has seldom tried where it flies get tried; "
+            "the behaviour only: Q targets and the greedy evaluation are unchanged (0 = off)",
+            0.0,
+        ),
         "straight_share": Field(
             "float",
             0.0,
