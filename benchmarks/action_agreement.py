@@ -11,7 +11,10 @@ fails, starts it solves), the share of visited cells where each agrees with the 
 the same on the decisive cells (where the second-best action costs at least one move more),
 and the regret of each, Q*(a) - V*, in units of the per-move cost, summed over a flight. pi_hat
 far from argmin Q_C where Q_C is right points at the distillation or the constraint; Q_C
-wrong points at the cost estimate.
+wrong points at the cost estimate. On the decisive cells it then tells the cells where argmin
+Q_C is right from those where it is wrong by how often the run's replay holds the place and
+the optimum's action there, and by Q_C's error at that action: a wrong choice where the optimal
+move has seldom or never been tried is a matter of exploration.
 
     python benchmarks/action_agreement.py --workdir WORKDIR RUN[@best] [RUN ...]
 """
@@ -42,6 +45,19 @@ def visited(trail: list[np.ndarray], steps: np.ndarray) -> tuple[np.ndarray, np.
     return pos[acted], flight[acted]
 
 
+def replay_visits(agent, world) -> np.ndarray | None:
+    """(A, cells) how often the run's replay (the latest checkpoint's) holds each action taken
+    from each cell; None for best.pt, which keeps no replay."""
+    size = agent.replay.size
+    if size == 0:
+        return None
+    pos = agent.replay.obs[:size, :2].astype(np.float64) * world.area_m
+    ix, iy = world.cell_of(pos[:, 0], pos[:, 1])
+    visits = np.zeros((world.n_actions, world.failure.size), dtype=np.int64)
+    np.add.at(visits, (agent.replay.action[:size], iy * world.failure.shape[1] + ix), 1)
+    return visits
+
+
 def main() -> None:
     args = runs_parser(__doc__).parse_args()
     for name, agent, world, config in load_runs(args):
@@ -61,7 +77,8 @@ def main() -> None:
         obs = torch.as_tensor(pos / world.area_m, dtype=torch.float32)
         with torch.no_grad():
             a_pi = agent.policy(obs).argmax(1).numpy()
-            a_qc = agent.cost_q(obs).argmin(1).numpy()
+            q_c_all = agent.cost_q(obs).numpy()
+        a_qc = q_c_all.argmin(1)
         ix, iy = world.cell_of(pos[:, 0], pos[:, 1])
         q = q_star[:, iy * world.failure.shape[1] + ix].T  # (m, A)
         best = q.min(axis=1)
@@ -71,6 +88,10 @@ def main() -> None:
         ordered = np.sort(q, axis=1)
         decisive = ordered[:, 1] - ordered[:, 0] >= world.move_penalty  # a wrong move costs 1+
         unit = world.move_penalty
+        nx = world.failure.shape[1]
+        cell = iy * nx + ix
+        visits = replay_visits(agent, world)
+        q_c = q_c_all[np.arange(len(q)), a_opt] - best  # Q_C's error at the optimum's action
         print(
             f"{name}: lambda {price:g}; normalised {eps.success.sum() / solvable.sum():.3f}, "
             f"violations {eps.violation.mean():.3f}, timeouts {eps.timeout.mean():.3f}"
@@ -95,6 +116,18 @@ def main() -> None:
                 f"flight (moves): pi_hat {regret_pi[cells].sum() / unit / n_flights:.2f}, "
                 f"argmin Q_C {regret_qc[cells].sum() / unit / n_flights:.2f}"
             )
+            if visits is None:
+                continue
+            for verdict, right in (("right", True), ("wrong", False)):
+                m = cells & decisive & ((a_qc == a_opt) == right)
+                if m.any():
+                    print(
+                        f"    decisive, Q_C {verdict} ({int(m.sum())}): replay visits of the "
+                        f"place {np.median(visits[:, cell[m]].sum(0)):.0f}, of the optimum's "
+                        f"action {np.median(visits[a_opt[m], cell[m]]):.0f} (never: "
+                        f"{np.mean(visits[a_opt[m], cell[m]] == 0):.2f}); Q_C - Q* there "
+                        f"{np.median(q_c[m]):+.2f} (medians)"
+                    )
 
 
 if __name__ == "__main__":
