@@ -18,10 +18,8 @@ is scored:
   the standard starts (what a policy that generalises could reach), and fitted on the standard
   starts themselves (an optimistic figure: the table has seen the test set).
 
-Each table is scored by a Numba loop with the simulator's rules (lattice positions, moves that
-leave the area or enter a no-fly cell spent in place, the failure of every cell entered, the
-exact goal square), checked against ``rollout`` on the standard starts. Trained runs given as
-RUN (or RUN@best) are scored on the same starts for comparison.
+Each table is flown by the simulator (``rollout``). Trained runs given as RUN (or RUN@best) are
+scored on the same starts for comparison.
 
     python benchmarks/position_only_ceiling.py --workdir WORKDIR [--env highrise] [--band sub6]
         [--lambdas 0 0.25 0.5 1 2 4 8] [--fit-starts 2000] [--passes 4] [RUN ...]
@@ -34,7 +32,6 @@ import sys
 import time
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 
 from uavtl_cli.config.scenario import load_scenario
@@ -49,70 +46,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import load_runs, one_line_errors  # noqa: E402
 
 
-@nb.njit(cache=True)
-def _score(
-    table,
-    starts,
-    failure,
-    no_fly,
-    moves,
-    step,
-    area,
-    cell,
-    goal_x,
-    goal_y,
-    goal_w,
-    max_steps,
-    budget,
-):
-    """(success, failures, reached) of the table's flights, with the simulator's rules."""
-    ny, nx = failure.shape
-    n = starts.shape[0]
-    success = np.zeros(n, dtype=np.bool_)
-    reached = np.zeros(n, dtype=np.bool_)
-    fails = np.zeros(n, dtype=np.int64)
-    for k in range(n):
-        x0, y0 = starts[k, 0], starts[k, 1]
-        i, j, f = 0, 0, 0
-        for _ in range(max_steps):
-            x, y = x0 + step * i, y0 + step * j
-            cx, cy = min(int(x / cell), nx - 1), min(int(y / cell), ny - 1)
-            a = table[cy, cx]
-            ti, tj = i + moves[a, 0], j + moves[a, 1]
-            tx, ty = x0 + step * ti, y0 + step * tj
-            if 0.0 <= tx < area and 0.0 <= ty < area:
-                qx, qy = min(int(tx / cell), nx - 1), min(int(ty / cell), ny - 1)
-                if no_fly[qy, qx] == 0:
-                    i, j = ti, tj
-            x, y = x0 + step * i, y0 + step * j
-            cx, cy = min(int(x / cell), nx - 1), min(int(y / cell), ny - 1)
-            f += failure[cy, cx]
-            if abs(x - goal_x) <= goal_w and abs(y - goal_y) <= goal_w:
-                reached[k] = True
-                break
-        fails[k] = f
-        success[k] = reached[k] and f <= budget
-    return success, fails, reached
-
-
-def score(world: World, table: np.ndarray, starts: np.ndarray):
-    return _score(
-        table,
-        np.ascontiguousarray(starts, dtype=np.float64),
-        world.failure,
-        world.no_fly,
-        world.moves,
-        world.step_m,
-        world.area_m,
-        world.cell_size_m,
-        world.goal_m[0],
-        world.goal_m[1],
-        world.goal_half_width_m,
-        world.max_steps,
-        world.failure_budget,
-    )
-
-
 class TablePolicy(PricedTreePolicy):
     """Flies a given table of actions (one per cell), as the priced tree flies its own."""
 
@@ -123,6 +56,12 @@ class TablePolicy(PricedTreePolicy):
 
     def reset(self, world: World, starts: np.ndarray, rng: np.random.Generator) -> None:
         self.world = world
+
+
+def score(world: World, table: np.ndarray, starts: np.ndarray):
+    """(success, failures, reached) of the table's flights from ``starts``, by the simulator."""
+    eps = rollout(TablePolicy(table), world, starts)
+    return eps.success, eps.failures, eps.reached_goal
 
 
 def oracle_cells(world: World, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -224,10 +163,7 @@ def main() -> None:
         )
     best_lam = max(args.lambdas, key=lambda lam: score(world, trees[lam], fit)[0].sum())
     tree = trees[best_lam]
-    check = rollout(TablePolicy(tree), world, std)
-    if not np.array_equal(check.success, score(world, tree, std)[0]):
-        raise SystemExit("error: the fast scorer disagrees with the simulator")
-    print(f"best priced tree on the fitting starts: lambda {best_lam:g} (checked by rollout)")
+    print(f"best priced tree on the fitting starts: lambda {best_lam:g}")
     fitted, hist = repair(world, tree, fit, args.passes, args.seed)
     print(
         f"repaired on {len(fit)} fitting starts (successes per pass {hist}): "
@@ -238,9 +174,6 @@ def main() -> None:
         f"repaired on the standard starts themselves (optimistic; {hist}): "
         f"{summary(world, seen, std, oracle_std)}"
     )
-    check = rollout(TablePolicy(seen), world, std)
-    if not np.array_equal(check.success, score(world, seen, std)[0]):
-        raise SystemExit("error: the fast scorer disagrees with the simulator")
     for name, agent, run_world, _ in load_runs(args):
         if run_world.config_sha256 != world.config_sha256 or run_world.band != world.band:
             raise SystemExit(f"error: run {name} is not of {args.env} / {args.band}")
