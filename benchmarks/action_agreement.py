@@ -3,7 +3,7 @@
 A robust agent learns Q_C of c + lambda x d (``robust.failure_cost``), solves the safe policy
 pi* from Q_C and Q_D, distils pi* into pi_hat and flies argmax pi_hat. On the cells it visits
 from the standard starts this compares three actions with the exact optimum of the priced
-objective (value iteration over the cells, ``position_only_ceiling.py``; at lambda = 1 that
+objective (value iteration over the cells, ``uavtl_cli.policies.priced_tree``; at lambda = 1 that
 optimum alone reaches about all of the oracle's success and keeps the budget in every city,
 so the constraint should have nothing to correct): argmax pi_hat (what it flies), argmin Q_C
 (what its cost estimate prefers) and the optimum. Per group of flights (solvable starts it
@@ -29,11 +29,10 @@ import torch
 
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.oracle import oracle_steps
+from uavtl_cli.policies.priced_tree import priced_q
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import load_runs, runs_parser  # noqa: E402
-
-from uavtl_cli.policies.priced_tree import priced_q
 
 
 def visited(trail: list[np.ndarray], steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +79,8 @@ def main() -> None:
             q_c_all = agent.cost_q(obs).numpy()
         a_qc = q_c_all.argmin(1)
         ix, iy = world.cell_of(pos[:, 0], pos[:, 1])
-        q = q_star[:, iy * world.failure.shape[1] + ix].T  # (m, A)
+        cell = iy * world.failure.shape[1] + ix
+        q = q_star[:, cell].T  # (m, A)
         best = q.min(axis=1)
         a_opt = q.argmin(axis=1)
         regret_pi = q[np.arange(len(q)), a_pi] - best
@@ -88,8 +88,6 @@ def main() -> None:
         ordered = np.sort(q, axis=1)
         decisive = ordered[:, 1] - ordered[:, 0] >= world.move_penalty  # a wrong move costs 1+
         unit = world.move_penalty
-        nx = world.failure.shape[1]
-        cell = iy * nx + ix
         visits = replay_visits(agent, world)
         q_c = q_c_all[np.arange(len(q)), a_opt] - best  # Q_C's error at the optimum's action
         print(

@@ -30,13 +30,12 @@ from uavtl_cli.config.training import resolve_training
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.base import Policy
 from uavtl_cli.policies.oracle import oracle_steps
-from uavtl_cli.policies.priced_tree import priced_tree
+from uavtl_cli.policies.priced_tree import CellTablePolicy, priced_tree
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.env import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import one_line_errors  # noqa: E402
-from position_only_ceiling import score  # noqa: E402
 
 
 class NetworkPolicy(Policy):
@@ -80,9 +79,10 @@ def main() -> None:
     std = evaluation_starts(world, ev["episodes"], ev["seed"])
     solvable = oracle_steps(world, std) >= 0
     tree = priced_tree(world, args.failure_price, args.discount)
+    tree_ok = rollout(CellTablePolicy(tree), world, std).success
     print(
         f"{args.env} / {args.band}: priced tree (lambda {args.failure_price:g}) normalised "
-        f"{score(world, tree, std)[0].sum() / solvable.sum():.3f}; fitting pi_hat "
+        f"{tree_ok.sum() / solvable.sum():.3f}; fitting pi_hat "
         f"{cfg['robust']['policy_hidden']}, {octaves} octaves, batch {args.batch}, "
         f"lr {args.lr:g} cosine to 1e-5"
     )

@@ -36,51 +36,34 @@ import numpy as np
 
 from uavtl_cli.config.scenario import load_scenario
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
-from uavtl_cli.policies.oracle import oracle_path, oracle_steps
-from uavtl_cli.policies.priced_tree import PricedTreePolicy, priced_tree
+from uavtl_cli.policies.oracle import OraclePolicy, oracle_steps
+from uavtl_cli.policies.priced_tree import CellTablePolicy, priced_tree
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.sim.env import load_world
 from uavtl_cli.sim.world import World, sample_starts
+from uavtl_cli.training.load import CHECKPOINTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import load_runs, one_line_errors  # noqa: E402
 
 
-class TablePolicy(PricedTreePolicy):
-    """Flies a given table of actions (one per cell), as the priced tree flies its own."""
-
-    name = "position-only table"
-
-    def __init__(self, table: np.ndarray):
-        self.table = table
-
-    def reset(self, world: World, starts: np.ndarray, rng: np.random.Generator) -> None:
-        self.world = world
-
-
 def score(world: World, table: np.ndarray, starts: np.ndarray):
     """(success, failures, reached) of the table's flights from ``starts``, by the simulator."""
-    eps = rollout(TablePolicy(table), world, starts)
+    eps = rollout(CellTablePolicy(table), world, starts)
     return eps.success, eps.failures, eps.reached_goal
 
 
-def oracle_cells(world: World, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(iy, ix, action) of the cells the oracle's path acts from, in order."""
-    _, actions = oracle_path(world, start)
-    offset = np.zeros(2, dtype=np.int64)
-    iys, ixs = [], []
-    for a in actions:
-        pos = start + world.step_m * offset
-        ix, iy = world.cell_of(pos[0:1], pos[1:2])
-        iys.append(int(iy[0]))
-        ixs.append(int(ix[0]))
-        target = offset + world.moves[a]
-        tpos = start + world.step_m * target
-        if 0.0 <= tpos[0] < world.area_m and 0.0 <= tpos[1] < world.area_m:
-            tx, ty = world.cell_of(tpos[0:1], tpos[1:2])
-            if world.no_fly[ty[0], tx[0]] == 0:
-                offset = target
-    return np.array(iys, dtype=np.int64), np.array(ixs, dtype=np.int64), actions
+def oracle_routes(world: World, starts: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+    """Per start, (iy, ix, action) of the cells the oracle's path acts from, in order, as the
+    simulator flies it (empty where the oracle has no path)."""
+    oracle, trail = OraclePolicy(), []
+    rollout(oracle, world, starts, trajectory=trail)
+    routes = []
+    for k, plan in enumerate(oracle.plans):
+        pos = np.array([trail[t][k] for t in range(len(plan))]).reshape(-1, 2)
+        ix, iy = world.cell_of(pos[:, 0], pos[:, 1])
+        routes.append((iy, ix, plan))
+    return routes
 
 
 def repair(world: World, table: np.ndarray, starts: np.ndarray, passes: int, seed: int):
@@ -88,7 +71,7 @@ def repair(world: World, table: np.ndarray, starts: np.ndarray, passes: int, see
     raises the successes on ``starts``. Returns (table, successes after each pass)."""
     table = table.copy()
     solvable = oracle_steps(world, starts) >= 0
-    routes = {}
+    routes = oracle_routes(world, starts)
     best = int(score(world, table, starts)[0].sum())
     history = [best]
     order_rng = rng_for(seed, "bench.position_only_ceiling.order")
@@ -98,8 +81,6 @@ def repair(world: World, table: np.ndarray, starts: np.ndarray, passes: int, see
         order_rng.shuffle(candidates)
         improved = False
         for k in candidates:
-            if k not in routes:
-                routes[k] = oracle_cells(world, starts[k])
             iy, ix, act = routes[k]
             old = table[iy, ix].copy()
             table[iy, ix] = act
@@ -129,7 +110,7 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=Path("uavtl-work"))
     ap.add_argument("--env", default="highrise")
     ap.add_argument("--band", default="sub6")
-    ap.add_argument("--checkpoint", default="latest", choices=["latest", "best"])
+    ap.add_argument("--checkpoint", default="latest", choices=CHECKPOINTS)
     ap.add_argument("--lambdas", type=float, nargs="+", default=[0, 0.25, 0.5, 1, 2, 4, 8])
     ap.add_argument("--discount", type=float, default=0.99)
     ap.add_argument("--fit-starts", type=int, default=2000)

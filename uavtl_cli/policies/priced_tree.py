@@ -88,24 +88,37 @@ def priced_tree(
     return q.argmin(axis=0).reshape(world.failure.shape).astype(np.int64)
 
 
-class PricedTreePolicy(Policy):
-    """Flies the priced tree: the action of the cell it is in. ``failure_price`` None prices a
+class CellTablePolicy(Policy):
+    """Flies a table of actions, one per cell of the map: a position-only policy (built from the
+    map, so a yardstick)."""
+
+    name = "cell table"
+    uses_map = True
+
+    def __init__(self, table: np.ndarray):
+        self.table = table
+
+    def reset(self, world: World, starts: np.ndarray, rng: np.random.Generator) -> None:
+        self.world = world
+
+    def act(self, obs: np.ndarray, batch) -> np.ndarray:
+        pos = batch.positions()
+        ix, iy = self.world.cell_of(pos[:, 0], pos[:, 1])
+        return self.table[iy, ix]
+
+
+class PricedTreePolicy(CellTablePolicy):
+    """Flies the priced tree of the world it is reset in. ``failure_price`` None prices a
     failure as the mission's lambda_d (the dueling agent's reward; the robust default's
     ``failure_cost`` is the same 1)."""
 
     name = "priced-tree"
-    uses_map = True
 
     def __init__(self, failure_price: float | None = None, discount: float = DEFAULT_DISCOUNT):
         self.failure_price = failure_price
         self.discount = discount
 
     def reset(self, world: World, starts: np.ndarray, rng: np.random.Generator) -> None:
-        self.world = world
         price = world.failure_penalty if self.failure_price is None else self.failure_price
         self.table = priced_tree(world, price, self.discount)  # a fraction of a second
-
-    def act(self, obs: np.ndarray, batch) -> np.ndarray:
-        pos = batch.positions()
-        ix, iy = self.world.cell_of(pos[:, 0], pos[:, 1])
-        return self.table[iy, ix]
+        super().reset(world, starts, rng)
