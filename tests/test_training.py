@@ -59,17 +59,17 @@ def world():
     return world_from_city(build_city_map(cfg), "sub6"), cfg
 
 
-def _cfg(algo, observe_time=False, robust=None):
-    cfg = {**SMALL, "algo": algo, "observe_time": observe_time}
+def _cfg(algo, observe_time=False, robust=None, top=None):
+    cfg = {**SMALL, "algo": algo, "observe_time": observe_time, **(top or {})}
     if robust:
         cfg["robust"] = {**SMALL.get("robust", {}), **robust}
     return resolve_training(cfg)
 
 
-def _train(root: Path, world, algo, stop_after=None, observe_time=False, robust=None):
+def _train(root: Path, world, algo, stop_after=None, observe_time=False, robust=None, top=None):
     w, scenario = world
     run = RunDir(root)
-    tcfg = _cfg(algo, observe_time, robust)
+    tcfg = _cfg(algo, observe_time, robust, top)
     if not run.config.exists():
         write_run_files(
             run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "tiny"}, "x"
@@ -88,22 +88,24 @@ def _evals(run: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize(
-    ("algo", "observe_time", "robust"),
+    ("algo", "observe_time", "robust", "top"),
     [
-        ("robust", False, None),
-        ("dueling", False, None),
-        ("robust", True, None),
-        ("robust", False, {"count_bonus": 2.0}),  # the visit counts are state to resume too
+        ("robust", False, None, None),
+        ("dueling", False, None, None),
+        ("robust", True, None, None),
+        ("robust", False, {"count_bonus": 2.0}, None),  # the visit counts are state to resume
+        ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
     ],
 )
-def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust):
-    full = _train(tmp_path / "full", world, algo, observe_time=observe_time, robust=robust)
+def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust, top):
+    kw = {"observe_time": observe_time, "robust": robust, "top": top}
+    full = _train(tmp_path / "full", world, algo, **kw)
     # "killed" after 12 episodes: the last checkpoint is at 10, episodes 10-11 are logged twice
     # unless the resume cuts them back
-    cut = _train(tmp_path / "cut", world, algo, 12, observe_time=observe_time, robust=robust)
+    cut = _train(tmp_path / "cut", world, algo, 12, **kw)
     assert cut is None
     assert len(_logs(tmp_path / "cut")) == 12
-    resumed = _train(tmp_path / "cut", world, algo, observe_time=observe_time, robust=robust)
+    resumed = _train(tmp_path / "cut", world, algo, **kw)
     assert _logs(tmp_path / "cut") == _logs(tmp_path / "full")
     assert [r["episode"] for r in _logs(tmp_path / "full")] == [str(i) for i in range(14)]
     assert _evals(tmp_path / "cut") == _evals(tmp_path / "full")
@@ -117,6 +119,14 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
         b["counters"].pop("visit_counts", None),
     )
     assert a["counters"] == b["counters"]
+    full_state = load_checkpoint(tmp_path / "full" / "checkpoints" / "latest.pt")
+    cut_state = load_checkpoint(tmp_path / "cut" / "checkpoints" / "latest.pt")
+    if top:  # the pool of failed-probe points is refreshed, checkpointed and resumed
+        assert len(full_state["probe"]["pool"]) > 0
+        assert torch.equal(full_state["probe"]["pool"], cut_state["probe"]["pool"])
+        assert full_state["probe"]["rng"] == cut_state["probe"]["rng"]
+    else:
+        assert "probe" not in full_state
     if robust:  # counted, and the same after the resume
         assert counts_a.sum() > 0 and torch.equal(counts_a, counts_b)
     else:

@@ -63,6 +63,19 @@ TRAIN_SCHEMA: Schema = {
         1,
         nullable=True,
     ),
+    "probe_start_share": Field(
+        "float",
+        0.0,
+        "share of the training episodes that start at a point of the agent's own failed greedy "
+        "flights: at every periodic evaluation it also flies probe_starts greedy flights from "
+        "new uniform starts, and the points of those that fail are the pool (0 = off; "
+        "uavtl_cli/training/probe_starts.py)",
+        0.0,
+        1.0,
+    ),
+    "probe_starts": Field(
+        "int", 100, "greedy probe flights per periodic evaluation (with probe_start_share)", 1
+    ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
     "batch_size": Field("int", 32, "minibatch size", 1, 65536),

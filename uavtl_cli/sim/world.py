@@ -89,17 +89,23 @@ def world_from_city(city, band: str, failure_budget: int | None = None) -> World
     )
 
 
+def allowed_starts(world: World, xy: np.ndarray) -> np.ndarray:
+    """(n,) bool: which points of ``xy`` (n, 2) may start a mission (spec 6): in the area and
+    not in a failure cell, a no-fly cell or the goal."""
+    inside = np.all((xy >= 0.0) & (xy <= world.area_m), axis=1)
+    ix, iy = world.cell_of(xy[:, 0], xy[:, 1])
+    free = ~(world.failure.astype(bool) | world.no_fly.astype(bool))
+    return inside & free[iy, ix] & ~world.in_goal(xy[:, 0], xy[:, 1])
+
+
 def sample_starts(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
     """(n, 2) uniform starts in the area, rejecting failure cells, no-fly cells and the goal."""
     out = np.empty((0, 2))
-    free = ~(world.failure.astype(bool) | world.no_fly.astype(bool))
-    if not free.any():
+    if (world.failure.astype(bool) | world.no_fly.astype(bool)).all():
         raise BadInputError(f"{world.env}/{world.band}: no cell is free of radio failure")
     while len(out) < n:
         cand = rng.uniform(0.0, world.area_m, size=(2 * (n - len(out)) + 8, 2))
-        ix, iy = world.cell_of(cand[:, 0], cand[:, 1])
-        ok = free[iy, ix] & ~world.in_goal(cand[:, 0], cand[:, 1])
-        out = np.vstack([out, cand[ok]])
+        out = np.vstack([out, cand[allowed_starts(world, cand)]])
     return out[:n]
 
 

@@ -31,6 +31,7 @@ from uavtl_cli.signals import raise_if_interrupted
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import World, sample_far_starts, sample_starts
 from uavtl_cli.training.curriculum import resolve_long_starts
+from uavtl_cli.training.probe_starts import ProbeStarts
 from uavtl_cli.training.runs import RunDir
 
 EPISODE_COLUMNS = [
@@ -177,6 +178,12 @@ class Trainer:
             else None
         )
         self.best = {"score": -1.0, "episode": -1}
+        # training starts on the agent's own failed greedy flights (off: none, no RNG drawn)
+        self.probe = (
+            ProbeStarts(world, tcfg.get("probe_starts", 100), tcfg["seed"])
+            if tcfg.get("probe_start_share", 0.0) > 0.0
+            else None
+        )
 
     def eval_settings(self) -> dict:
         return self.eval_cfg
@@ -193,6 +200,7 @@ class Trainer:
                 "best_episode": self.best["episode"],
             },
             "extra": self.extra_state(),
+            **({"probe": self.probe.state()} if self.probe is not None else {}),
         }
 
     def extra_state(self) -> dict:
@@ -214,6 +222,13 @@ class Trainer:
                 "episode": int(state["loop"].get("best_episode", -1)),
             }
             self.load_extra_state(state.get("extra", {}))
+            if self.probe is not None:
+                if "probe" not in state:
+                    raise BadInputError(
+                        f"{self.run.checkpoint}: made without probe_start_share, cannot resume "
+                        "with it"
+                    )
+                self.probe.load_state(state["probe"])
             done = self.agent.episode
         _truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
         _truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
@@ -257,6 +272,11 @@ class Trainer:
             "timeout_rate": float(eps.timeout.mean()),
             "best": best,
         }
+
+    def refresh_probes(self) -> None:
+        """New greedy probe flights, whose failures are the next training starts (if on)."""
+        if self.probe is not None:
+            self.probe.refresh(self.agent, self.eval_settings()["seed"])
 
     def best_state(self) -> dict:
         """The networks only (what evaluation and transfer need), with their episode."""
@@ -306,8 +326,13 @@ class Trainer:
         self.agent.begin_episode(obs)
 
     def draw_start(self) -> np.ndarray:
-        """This episode's start: uniform (spec 6), or with ``long_start_share`` > 0 a long
-        mission that often (runs made before the key existed draw exactly as they did)."""
+        """This episode's start: uniform (spec 6); with ``probe_start_share`` > 0 that often a
+        point of the agent's latest failed greedy probes; with ``long_start_share`` > 0 that often
+        (of the rest) a long mission. Runs made before the keys existed draw as they did."""
+        if self.probe is not None and self.starts_rng.random() < self.cfg["probe_start_share"]:
+            start = self.probe.draw(self.starts_rng)
+            if start is not None:
+                return start
         share = self.cfg.get("long_start_share", 0.0)
         if share > 0.0 and self.starts_rng.random() < share:
             return sample_far_starts(
@@ -376,6 +401,7 @@ class Trainer:
                 evals.write(self.periodic_eval(0))
                 if selects is not None:
                     selects.write(self.select(0))
+                self.refresh_probes()
             t_last = time.perf_counter()
             for ep in range(done, total):
                 if stop_after is not None and ep - done >= stop_after:
@@ -394,6 +420,8 @@ class Trainer:
                     evals.write(self.periodic_eval(finished))
                     if selects is not None:
                         selects.write(self.select(finished))
+                    if finished < total:
+                        self.refresh_probes()
                 if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
                     save_checkpoint(self.run.checkpoint, self.state())
                 if on_episode is not None:
