@@ -310,6 +310,39 @@ def test_count_bonus_draws_the_seldom_tried_actions_more_often():
         resolve_training({"algo": "robust", "robust": {"count_bonus": -1.0}})
 
 
+def test_cost_bonus_lowers_the_stored_cost_of_seldom_tried_moves_and_anneals_out():
+    """robust.cost_bonus = beta: Q_C learns c + lambda d - beta_t / sqrt(1 + N), N the earlier
+    moves with that action from that lattice cell, beta_t falling linearly from beta at the first
+    episode to 0 at cost_bonus_until x episodes; the behaviour is not boosted."""
+    world = make_world(failure=np.zeros((10, 10), np.uint8))
+    agent = _agent(world, cost_bonus=2.0, cost_bonus_until=0.5, failure_cost=1.0)
+    episodes = agent.cfg["episodes"]
+    stored = []
+    add_step = agent.replay.add_step
+    agent.replay.add_step = lambda *a, **k: (stored.append(a[2]), add_step(*a, **k))[1]
+    obs = np.array([0.34, 0.61], dtype=np.float32)
+    nxt = np.array([0.34, 0.71], np.float32)
+    agent.observe(obs, 2, 0.5, 1.0, -1.5, nxt, False, False)  # N = 0: the full bonus
+    agent.observe(obs, 2, 0.5, 0.0, -0.5, nxt, False, False)  # N = 1
+    agent.observe(obs, 1, 0.5, 0.0, -0.5, nxt, False, False)  # another action: N = 0
+    assert stored == pytest.approx([1.5 - 2.0, 0.5 - 2.0 / np.sqrt(2.0), 0.5 - 2.0])
+    assert agent.visit_counts[3, 6, 2] == 2 and agent.visit_counts[3, 6, 1] == 1
+    agent.episode = episodes // 4  # halfway to the end of the annealing
+    assert agent.cost_bonus_now() == pytest.approx(2.0 * (1 - (episodes // 4) / (0.5 * episodes)))
+    agent.episode = episodes // 2
+    agent.observe(obs, 3, 0.5, 0.0, -0.5, nxt, False, False)
+    assert stored[-1] == pytest.approx(0.5)  # annealed out: the true cost again
+    assert agent.count_bonus == 0.0  # the draws stay pi_hat's
+    with torch.no_grad():
+        pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
+    draws = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
+    assert np.abs(draws - pi).max() < 0.03
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"cost_bonus": -1.0}})
+    with pytest.raises(BadInputError):
+        resolve_training({"algo": "robust", "robust": {"cost_bonus_until": 0.0}})
+
+
 def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argmax():
     """dueling.explore_temperature = tau draws the non-random actions from softmax(Q / tau),
     tau annealed linearly to 0 over epsilon_fraction: the frequencies match softmax(Q / tau)

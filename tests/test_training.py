@@ -94,6 +94,7 @@ def _evals(run: Path) -> list[dict]:
         ("dueling", False, None, None),
         ("robust", True, None, None),
         ("robust", False, {"count_bonus": 2.0}, None),  # the visit counts are state to resume
+        ("robust", False, {"cost_bonus": 1.0, "cost_bonus_until": 1.0}, None),
         ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
     ],
 )

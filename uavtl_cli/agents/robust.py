@@ -117,10 +117,10 @@ class RobustDDQN(Agent):
         self.prefetched: Prefetch | None = None  # the next update's batch, drawn early
         self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
         self.policy_loss = float("nan")  # the latest in-process distillation loss
-        # the agent's own training moves per (lattice cell, action), for robust.count_bonus:
-        # cells of one move from the area's size and the step, the geometry alone
+        # the agent's own training moves per (lattice cell, action), for robust.count_bonus and
+        # robust.cost_bonus: cells of one move from the area's size and the step, the geometry
         self.visit_counts: np.ndarray | None = None
-        if self.count_bonus > 0:
+        if self.count_bonus > 0 or self.cost_bonus > 0:
             side = int(np.ceil(world.area_m / world.step_m))
             self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
         if rc["init_steps"] > 0:
@@ -163,6 +163,17 @@ class RobustDDQN(Agent):
     @property
     def count_bonus(self) -> float:
         return float(self.cfg["robust"].get("count_bonus", 0.0))  # older configs: none
+
+    @property
+    def cost_bonus(self) -> float:
+        return float(self.cfg["robust"].get("cost_bonus", 0.0))  # older configs: none
+
+    def cost_bonus_now(self) -> float:
+        """beta of this episode: robust.cost_bonus annealed linearly to 0 at the episode
+        robust.cost_bonus_until x episodes, so the final Q_C is of the true cost again."""
+        rc = self.cfg["robust"]
+        until = rc.get("cost_bonus_until", 0.5) * self.cfg["episodes"]
+        return self.cost_bonus * max(0.0, 1.0 - self.episode / until) if until > 0 else 0.0
 
     def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
         """The lattice cell (one move wide) of an observation, for the visit counts."""
@@ -291,7 +302,7 @@ class RobustDDQN(Agent):
         temperature = self.explore_temperature()
         if temperature != 1.0:
             p = softened(p, temperature)
-        if self.visit_counts is not None:
+        if self.count_bonus > 0:
             ix, iy = self.visit_cell(obs)
             p = count_boosted(p, self.visit_counts[ix, iy], self.count_bonus)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
@@ -328,10 +339,14 @@ class RobustDDQN(Agent):
         # or the config keeps the earlier order
         ahead = self.act_ahead and not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
+        cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         if self.visit_counts is not None:  # every training move, the teacher's advice too
             ix, iy = self.visit_cell(obs)
+            if self.cost_bonus > 0:  # optimism that the targets carry back along the routes
+                cost = cost - self.cost_bonus_now() / np.sqrt(
+                    1.0 + self.visit_counts[ix, iy, int(action)]
+                )
             self.visit_counts[ix, iy, int(action)] += 1
-        cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         if self.timeout_cost > 0 and truncated and not terminated:
             cost = cost + self.prior.timeout_terminal_cost(next_obs)  # not arriving has a price
         return super().observe(

@@ -237,6 +237,23 @@ TRAIN_SCHEMA: Schema = {
             "the behaviour only: Q targets and the greedy evaluation are unchanged (0 = off)",
             0.0,
         ),
+        "cost_bonus": Field(
+            "float",
+            0.0,
+            "beta: Q_C learns the cost c + lambda d - beta_t / sqrt(1 + N), N the agent's own "
+            "earlier training moves with that action from that lattice cell, so the targets "
+            "carry an optimism for seldom-tried moves back along the routes that reach them "
+            "(beta_t annealed linearly from beta to 0 at cost_bonus_until; 0 = off)",
+            0.0,
+        ),
+        "cost_bonus_until": Field(
+            "float",
+            0.5,
+            "the share of the run at whose end the cost bonus has been annealed to 0",
+            0.0,
+            1.0,
+            exclusive_minimum=True,
+        ),
         "straight_share": Field(
             "float",
             0.0,
