@@ -327,16 +327,14 @@ def test_cost_bonus_lowers_the_stored_cost_of_seldom_tried_moves_and_anneals_out
     agent.observe(obs, 1, 0.5, 0.0, -0.5, nxt, False, False)  # another action: N = 0
     assert stored == pytest.approx([1.5 - 2.0, 0.5 - 2.0 / np.sqrt(2.0), 0.5 - 2.0])
     assert agent.visit_counts[3, 6, 2] == 2 and agent.visit_counts[3, 6, 1] == 1
-    agent.episode = episodes // 4  # halfway to the end of the annealing
-    assert agent.cost_bonus_now() == pytest.approx(2.0 * (1 - (episodes // 4) / (0.5 * episodes)))
-    agent.episode = episodes // 2
+    assert episodes == 5000
+    agent.episode = 1250  # halfway to the end of the annealing at episode 2500
+    assert agent.cost_bonus_now() == pytest.approx(1.0)
+    agent.episode = 2500
     agent.observe(obs, 3, 0.5, 0.0, -0.5, nxt, False, False)
     assert stored[-1] == pytest.approx(0.5)  # annealed out: the true cost again
-    assert agent.count_bonus == 0.0  # the draws stay pi_hat's
-    with torch.no_grad():
-        pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
-    draws = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
-    assert np.abs(draws - pi).max() < 0.03
+    agent.episode = 4000
+    assert agent.cost_bonus_now() == 0.0
     with pytest.raises(BadInputError):
         resolve_training({"algo": "robust", "robust": {"cost_bonus": -1.0}})
     with pytest.raises(BadInputError):

@@ -56,14 +56,15 @@ def test_allowed_starts_is_the_rule_sample_starts_draws_by(world):
 
 def test_failed_flight_points_keeps_the_distinct_allowed_points_of_failed_flights(world):
     w, _ = world
-    a, b, c = np.array([10.0, 10.0]), np.array([20.0, 10.0]), np.array(w.goal_m, dtype=float)
-    # flight 0 fails and revisits a; flight 1 succeeds (its points are not kept); flight 2
-    # fails and ends where it stays (its repeats collapse)
-    trajectory = [np.stack([a, a, b]), np.stack([b, b, b]), np.stack([a, c, c])]
-    trajectory = [np.stack([t[i] for t in trajectory]) for i in range(3)]
+    starts = sample_starts(w, 3, np.random.default_rng(7))  # allowed points, all different
+    a, b, d = starts
+    goal = np.array(w.goal_m, dtype=float)
+    # flight 0 fails and revisits a; flight 1 succeeds (its own point d is not kept); flight 2
+    # fails and ends in the goal, where it stays (its repeats collapse, the goal is no start)
+    flights = [np.stack([a, a, b]), np.stack([d, d, d]), np.stack([a, goal, goal])]
+    trajectory = [np.stack([f[i] for f in flights]) for i in range(3)]
     pts = failed_flight_points(w, trajectory, np.array([False, True, False]))
-    allowed = [p for p in (a, b) if allowed_starts(w, p[None])[0]]
-    assert sorted(map(tuple, pts)) == sorted(map(tuple, allowed))  # the goal point is not a start
+    assert sorted(map(tuple, pts)) == sorted([tuple(a), tuple(b)])
 
 
 def test_refresh_pools_the_failed_probes_only(world):
@@ -81,12 +82,13 @@ def test_refresh_pools_the_failed_probes_only(world):
 def test_the_pool_is_empty_exactly_when_every_probe_succeeds(world):
     """A failed flight keeps at least its start (an allowed start), a successful one nothing."""
     w, _ = world
+    rates = []
     for seed in range(6):
         probes = ProbeStarts(w, 20, seed=seed)
-        rate = probes.refresh(make_yardstick("oracle"), eval_seed=0)
-        assert (len(probes.pool) == 0) == (rate == 1.0)
-        rate = probes.refresh(make_yardstick("greedy"), eval_seed=0)
-        assert (len(probes.pool) == 0) == (rate == 1.0)
+        for policy in (make_yardstick("oracle"), make_yardstick("random"), AwayPolicy()):
+            rates.append(probes.refresh(policy, eval_seed=0))
+            assert (len(probes.pool) == 0) == (rates[-1] == 1.0)
+    assert min(rates) < 1.0 and max(rates) == 1.0  # both cases occurred
 
 
 def test_probe_state_round_trips(world):

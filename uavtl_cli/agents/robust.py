@@ -170,10 +170,10 @@ class RobustDDQN(Agent):
 
     def cost_bonus_now(self) -> float:
         """beta of this episode: robust.cost_bonus annealed linearly to 0 at the episode
-        robust.cost_bonus_until x episodes, so the final Q_C is of the true cost again."""
-        rc = self.cfg["robust"]
-        until = rc.get("cost_bonus_until", 0.5) * self.cfg["episodes"]
-        return self.cost_bonus * max(0.0, 1.0 - self.episode / until) if until > 0 else 0.0
+        robust.cost_bonus_until x episodes. The bonus is part of each stored n-step cost, so
+        Q_C learns the true cost again once the replay holds only moves made after that."""
+        until = self.cfg["robust"]["cost_bonus_until"]
+        return linear_schedule(self.cost_bonus, 0.0, until, self.progress())
 
     def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
         """The lattice cell (one move wide) of an observation, for the visit counts."""

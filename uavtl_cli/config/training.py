@@ -249,7 +249,8 @@ TRAIN_SCHEMA: Schema = {
         "cost_bonus_until": Field(
             "float",
             0.5,
-            "the share of the run at whose end the cost bonus has been annealed to 0",
+            "the share of the run at whose end the cost bonus has been annealed to 0 (the "
+            "replay still holds costs with the bonus until it has turned over)",
             0.0,
             1.0,
             exclusive_minimum=True,

@@ -180,7 +180,7 @@ class Trainer:
         self.best = {"score": -1.0, "episode": -1}
         # training starts on the agent's own failed greedy flights (off: none, no RNG drawn)
         self.probe = (
-            ProbeStarts(world, tcfg.get("probe_starts", 100), tcfg["seed"])
+            ProbeStarts(world, tcfg["probe_starts"], tcfg["seed"])
             if tcfg.get("probe_start_share", 0.0) > 0.0
             else None
         )
