@@ -38,10 +38,11 @@ def _cfg(mode: str, **extra) -> dict:
     )
 
 
-def _filled_agent(w, mode: str, seed: int = 0):
+def _filled_agent(w, mode: str, seed: int = 0, **robust):
     """A robust agent with a few hundred transitions of its own behaviour in the replay, stored
     by the training loop's own episodes (no updates: the tests call ``learn`` themselves)."""
-    cfg = _cfg(mode, seed=seed, learning_starts=10**9)
+    extra = {"robust": {**TRAIN_SMALL["robust"], **robust}} if robust else {}
+    cfg = _cfg(mode, seed=seed, learning_starts=10**9, **extra)
     unused = RunDir(Path(tempfile.gettempdir()) / "uavtl-test-unused-run")  # nothing is written
     trainer = Trainer(unused, cfg, w, {"episodes": 40, "seed": 1})
     batch = UAVBatch(w, 1)
@@ -89,6 +90,31 @@ def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa
     # the Adam state came back with close, so a later update starts a new child from it
     inline.learn(), remote.learn()
     _assert_same_state(inline.state_dict(), remote.state_dict())
+    remote.close()
+
+
+def test_experience_model_rows_go_through_the_policy_process_unchanged(world):  # noqa: F811
+    """robust.model_share adds a varying number of rows to each minibatch (as many drawn moves
+    as the model has measured, at most batch_size x share): the child's buffers hold the most
+    there can be, and the updates are those of the in-process run to the last bit."""
+    w, _ = world
+    inline = _filled_agent(w, "off", model_share=0.5)
+    remote = _filled_agent(w, "on", model_share=0.5)
+    rows = set()
+    for _ in range(40):
+        pre = inline.draw_batch(train_policy=True)
+        rows.add(len(pre.batch.idx))
+        inline.prefetched = pre
+        remote.prefetched = remote.draw_batch(train_policy=True)
+        assert inline.learn() == remote.learn()
+        assert inline.latest_policy_loss() == remote.latest_policy_loss()
+    assert max(rows) == 16 + 8 and remote.policy_worker is not None
+    # sized for the fullest batch, whatever the first one held
+    assert min(f.shape[0] for f in remote.policy_worker.feats) >= 2 * (16 + 8)
+    a, b = inline.state_dict(), remote.state_dict()
+    for key in ("model_arrivals", "model_failures", "model_blocked"):
+        assert torch.equal(a["counters"].pop(key), b["counters"].pop(key))
+    _assert_same_state(a, b)
     remote.close()
 
 

@@ -96,6 +96,7 @@ def _evals(run: Path) -> list[dict]:
         ("robust", False, {"count_bonus": 2.0}, None),  # the visit counts are state to resume
         ("robust", False, {"cost_bonus": 1.0, "cost_bonus_until": 1.0}, None),
         ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
+        ("robust", False, {"model_share": 0.5}, None),  # the experience model is state too
     ],
 )
 def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust, top):
@@ -119,7 +120,15 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
         a["counters"].pop("visit_counts", None),
         b["counters"].pop("visit_counts", None),
     )
+    model_keys = ("model_arrivals", "model_failures", "model_blocked")
+    model_a = [a["counters"].pop(k, None) for k in model_keys]
+    model_b = [b["counters"].pop(k, None) for k in model_keys]
     assert a["counters"] == b["counters"]
+    if robust and "model_share" in robust:  # measured on the way, and the same after the resume
+        assert model_a[0].sum() > 0
+        assert all(torch.equal(x, y) for x, y in zip(model_a, model_b, strict=True))
+    else:
+        assert model_a == [None] * 3 and model_b == [None] * 3
     full_state = load_checkpoint(tmp_path / "full" / "checkpoints" / "latest.pt")
     cut_state = load_checkpoint(tmp_path / "cut" / "checkpoints" / "latest.pt")
     if top:  # the pool of failed-probe points is refreshed, checkpointed and resumed
@@ -128,7 +137,7 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
         assert full_state["probe"]["rng"] == cut_state["probe"]["rng"]
     else:
         assert "probe" not in full_state
-    if robust:  # counted, and the same after the resume
+    if robust and "model_share" not in robust:  # counted, and the same after the resume
         assert counts_a.sum() > 0 and torch.equal(counts_a, counts_b)
     else:
         assert counts_a is None and counts_b is None

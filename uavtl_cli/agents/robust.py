@@ -40,6 +40,7 @@ import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
+from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -123,6 +124,12 @@ class RobustDDQN(Agent):
         if self.count_bonus > 0 or self.cost_bonus > 0:
             side = int(np.ceil(world.area_m / world.step_m))
             self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
+        # robust.model_share: one-step transitions of untried moves from what the agent has seen
+        self.model: ExperienceModel | None = None
+        if self.model_share > 0:
+            self.model = ExperienceModel(
+                world, self.failure_cost, self.replay.gamma_d, cfg["discount"]
+            )
         if rc["init_steps"] > 0:
             self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
@@ -167,6 +174,15 @@ class RobustDDQN(Agent):
     @property
     def cost_bonus(self) -> float:
         return float(self.cfg["robust"].get("cost_bonus", 0.0))  # older configs: none
+
+    @property
+    def model_share(self) -> float:
+        return float(self.cfg["robust"].get("model_share", 0.0))  # older configs: none
+
+    def model_rows(self) -> int:
+        """The most experience-model rows a minibatch carries (fewer where the model has
+        not measured enough of the drawn moves)."""
+        return round(self.model_share * self.cfg["batch_size"]) if self.model is not None else 0
 
     def cost_bonus_now(self) -> float:
         """beta of this episode: robust.cost_bonus annealed linearly to 0 at the episode
@@ -339,6 +355,8 @@ class RobustDDQN(Agent):
         # or the config keeps the earlier order
         ahead = self.act_ahead and not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
+        if self.model is not None:  # every training move, the teacher's advice too
+            self.model.record(obs, action, constraint, next_obs)
         cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         if self.visit_counts is not None:  # every training move, the teacher's advice too
             ix, iy = self.visit_cell(obs)
@@ -367,6 +385,8 @@ class RobustDDQN(Agent):
         """A prioritised minibatch, encoded once for every network (s, then s'), and pi_B on
         it: computed here, or started in the policy process."""
         b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
+        if self.model is not None:
+            b = self.model.augment(b, self.model_rows(), self.replay, self.rng)
         both = self.tensor(np.concatenate([b.obs, b.next_obs]))
         with torch.no_grad():
             feat = self.q_c.encode(both)
@@ -453,7 +473,9 @@ class RobustDDQN(Agent):
         self.q_opt.zero_grad()
         q_loss.backward()
         self.q_opt.step()
-        self.replay.update_td(b.idx, (delta_c.abs() + td_d).detach().cpu().numpy())
+        td = (delta_c.abs() + td_d).detach().cpu().numpy()
+        replayed = b.idx >= 0  # the model's rows (index -1) set no priority
+        self.replay.update_td(b.idx[replayed], td[replayed])
         if self.next_obs is not None and self.cfg["train_every"] == 1:
             # the episode goes on and the next step learns: draw its batch now (the policy
             # process starts on it as soon as this step is done)
@@ -496,7 +518,7 @@ class RobustDDQN(Agent):
                 self.policy_target,
                 spec,
                 self.policy_opt,
-                max(2 * self.cfg["batch_size"], features.shape[0]),
+                max(2 * (self.cfg["batch_size"] + self.model_rows()), features.shape[0]),
                 features.shape[1],
                 self.n_actions,
                 self.obs_dim,
@@ -558,9 +580,13 @@ class RobustDDQN(Agent):
                 self.q_d2_target.load_state_dict(self.q_d2.state_dict())
 
     def extra_counters(self) -> dict:
-        if self.visit_counts is None:
-            return {"eps": self.eps}  # checkpoints as before the counts existed
-        return {"eps": self.eps, "visit_counts": torch.from_numpy(self.visit_counts.copy())}
+        counters = {"eps": self.eps}  # checkpoints as before the counts and the model existed
+        if self.visit_counts is not None:
+            counters["visit_counts"] = torch.from_numpy(self.visit_counts.copy())
+        if self.model is not None:
+            for key, array in self.model.state_dict().items():
+                counters[key] = torch.from_numpy(array.copy())
+        return counters
 
     def load_extra_counters(self, counters: dict) -> None:
         self.eps = float(counters["eps"])
@@ -571,3 +597,14 @@ class RobustDDQN(Agent):
             if torch.is_tensor(counts):
                 counts = counts.cpu().numpy()
             self.visit_counts = np.array(counts, dtype=np.int64)
+        if self.model is not None:
+            try:
+                self.model.load_state_dict(
+                    {k: _as_numpy(counters[k]) for k in ExperienceModel.STATE_KEYS}
+                )
+            except (KeyError, ValueError) as exc:
+                raise BadInputError("the checkpoint has no experience model of this run") from exc
+
+
+def _as_numpy(value) -> np.ndarray:
+    return value.cpu().numpy() if torch.is_tensor(value) else np.asarray(value)

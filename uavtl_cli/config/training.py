@@ -255,6 +255,17 @@ TRAIN_SCHEMA: Schema = {
             1.0,
             exclusive_minimum=True,
         ),
+        "model_share": Field(
+            "float",
+            0.0,
+            "rows of the agent's own experience model per minibatch, as a share of batch_size, "
+            "added to the replayed rows: one-step transitions of uniformly drawn moves from "
+            "replayed places whose arrival the agent has measured (per lattice cell one move "
+            "wide: the failures seen on arrival, the cells found blocked; no map), so Q_C learns "
+            "the moves it has not tried (Dyna; 0 = off)",
+            0.0,
+            4.0,
+        ),
         "straight_share": Field(
             "float",
             0.0,
@@ -322,4 +333,7 @@ def resolve_training(
         # a position-only agent bootstraps through the time limit: a terminal cost there
         # would be a cost its state cannot predict
         raise BadInputError(f"{source}: robust.timeout_cost needs observe_time: true")
+    if cfg["robust"]["model_share"] > 0 and cfg["observe_time"]:
+        # the model knows places, not the clock a transition would need
+        raise BadInputError(f"{source}: robust.model_share needs observe_time: false")
     return cfg
