@@ -149,3 +149,65 @@ def test_model_share_is_validated():
     with pytest.raises(BadInputError, match="observe_time"):
         resolve_training({"algo": "robust", "observe_time": True, "robust": {"model_share": 0.5}})
     assert resolve_training({"algo": "robust"})["robust"]["model_share"] == 0.0
+
+
+def test_multi_step_model_rows_sum_what_the_simulator_would_give_along_the_same_moves():
+    """robust.model_steps: a row goes on through the model with the given next moves, like a
+    replayed n-step row; its discounted sums, bootstrap place and discounts are those of the
+    simulator flying the same moves, and it stops early only at the goal or before a move
+    whose arrival has not been measured."""
+    from types import SimpleNamespace
+
+    world = _world()
+    rng = np.random.default_rng(5)
+    model = ExperienceModel(world, failure_cost=1.0, constraint_discount=1.0, discount=0.9)
+    _random_flights(world, model, rng, flights=10)
+    places = rng.uniform(0.0, world.area_m, size=(300, 2)) / world.area_m
+    replay = SimpleNamespace(size=300, obs=places.astype(np.float32), eps=np.arange(300.0))
+    batch = _one_row_batch()
+    toward_goal = lambda obs: np.where(obs[:, 0] * world.area_m < 75.0, 0, 2)  # noqa: E731
+    out = model.augment(batch, 120, replay, rng, steps=6, next_actions=toward_goal)
+    assert len(out.idx) == 121 and out.idx[0] == 0 and np.all(out.idx[1:] == -1)
+    assert np.allclose(out.weight, 0.7) and set(out.eps[1:]) <= set(replay.eps)
+    moves_made = np.round(np.log(out.discount) / np.log(0.9)).astype(int)
+    moves_made[0] = 0  # the replayed row
+    assert np.all(out.discount_d[1:] == 1.0) and set(moves_made[1:]) <= set(range(1, 7))
+    assert (moves_made > 1).sum() > 30 and (moves_made < 6).sum() > 10  # both cases occur
+    for i in range(1, 121):
+        uav = UAVBatch(world, 1)
+        uav.reset((out.obs[i].astype(np.float64) * world.area_m)[None])
+        action, cost, failures = int(out.action[i]), 0.0, 0.0
+        for j in range(moves_made[i]):
+            step = uav.step(np.array([action]))
+            cost += 0.9**j * (step.cost[0] + step.constraint_cost[0])
+            failures += step.constraint_cost[0]
+            action = int(toward_goal(step.observation[None, 0])[0])
+        assert out.cost[i] == pytest.approx(cost, abs=1e-4)
+        assert out.constraint[i] == failures
+        assert np.allclose(out.next_obs[i], step.observation[0], atol=1e-6)
+        assert bool(out.done[i]) == bool(uav.reached_goal[0])
+        if moves_made[i] < 6 and not out.done[i]:  # stopped before an unmeasured arrival
+            nxt = model.transitions(out.next_obs[i][None], np.array([action]))
+            assert not nxt["known"][0]
+
+
+def _one_row_batch():
+    """A replayed batch of one row, which the model rows follow."""
+    from uavtl_cli.agents.replay import Batch
+
+    one = np.ones(1)
+    pos = np.full((1, 2), 0.5, np.float32)
+    return Batch(
+        np.zeros(1, np.int64),
+        pos,
+        np.zeros(1, np.int64),
+        one,
+        one,
+        one,
+        pos,
+        one,
+        one,
+        one,
+        0.7 * one,
+        one,
+    )

@@ -96,7 +96,7 @@ def _evals(run: Path) -> list[dict]:
         ("robust", False, {"count_bonus": 2.0}, None),  # the visit counts are state to resume
         ("robust", False, {"cost_bonus": 1.0, "cost_bonus_until": 1.0}, None),
         ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
-        ("robust", False, {"model_share": 0.5}, None),  # the experience model is state too
+        ("robust", False, {"model_share": 0.5, "model_steps": 3}, None),  # the model is state
     ],
 )
 def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust, top):

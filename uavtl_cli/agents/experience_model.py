@@ -20,6 +20,8 @@ agent measured there, an expectation.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from uavtl_cli.agents.replay import Batch
@@ -86,30 +88,60 @@ class ExperienceModel:
             "known": seen > 0,
         }
 
-    def augment(self, batch: Batch, rows: int, replay, rng: np.random.Generator) -> Batch:
+    def augment(
+        self,
+        batch: Batch,
+        rows: int,
+        replay,
+        rng: np.random.Generator,
+        steps: int = 1,
+        next_actions: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> Batch:
         """``batch`` with up to ``rows`` model transitions appended (index -1, so that their
-        TD errors set no priority): uniform replayed places, uniform actions, kept where the
-        arrival has been measured. They carry their place's eps' and the batch's mean
-        importance weight."""
+        TD errors set no priority): uniform replayed places, uniform first moves, kept where
+        the first arrival has been measured. With ``steps`` > 1 each row goes on through the
+        model with ``next_actions`` (the agent's cost-greedy move) for up to ``steps`` moves,
+        as the replay's n-step rows do, and stops early at the goal or before a move whose
+        arrival has not been measured (bootstrapping there). They carry their place's eps' and
+        the batch's mean importance weight."""
         src = rng.integers(0, replay.size, size=2 * rows)
         actions = rng.integers(0, self.world.n_actions, size=2 * rows)
         obs = replay.obs[src]
-        model = self.transitions(obs, actions)
-        keep = np.flatnonzero(model["known"])[:rows]
+        first = self.transitions(obs, actions)
+        keep = np.flatnonzero(first["known"])[:rows]
         k = len(keep)
+        cost, constraint = np.zeros(k), np.zeros(k)
+        g, g_d = np.ones(k), np.ones(k)
+        done = np.zeros(k)
+        place, action = obs[keep].copy(), actions[keep].copy()
+        alive = np.ones(k, np.bool_)
+        for step in range(steps):
+            if step > 0:
+                if next_actions is None or not alive.any():
+                    break
+                action[alive] = next_actions(place[alive])
+            move = self.transitions(place, action)
+            go = alive & move["known"]
+            cost[go] += g[go] * move["cost"][go]
+            constraint[go] += g_d[go] * move["constraint"][go]
+            g[go] *= self.discount
+            g_d[go] *= self.constraint_discount
+            place[go] = move["next_obs"][go]
+            done[go] = move["done"][go]
+            alive = go & (done == 0)
         extra = {
             "idx": np.full(k, -1, np.int64),
             "obs": obs[keep],
             "action": actions[keep],
-            "cost": model["cost"][keep],
-            "constraint": model["constraint"][keep],
+            "cost": cost,
+            "constraint": constraint,
             "reward": np.zeros(k),
-            "next_obs": model["next_obs"][keep],
-            "done": model["done"][keep],
-            "discount": np.full(k, self.discount),
+            "next_obs": place,
+            "done": done,
+            "discount": g,
             "eps": replay.eps[src[keep]],
             "weight": np.full(k, float(np.mean(batch.weight))),
-            "discount_d": np.full(k, self.constraint_discount),
+            "discount_d": g_d,
         }
         fields = {
             name: np.concatenate([np.asarray(getattr(batch, name)), value])

@@ -179,6 +179,12 @@ class RobustDDQN(Agent):
     def model_share(self) -> float:
         return float(self.cfg["robust"].get("model_share", 0.0))  # older configs: none
 
+    def cost_greedy_moves(self, obs: np.ndarray) -> np.ndarray:
+        """argmin_a Q_C(s, a) at normalised positions: how the experience model's rollouts go
+        on after their first move."""
+        with torch.no_grad():
+            return self.cost_q(self.tensor(obs)).argmin(1).cpu().numpy()
+
     def model_rows(self) -> int:
         """The most experience-model rows a minibatch carries (fewer where the model has
         not measured enough of the drawn moves)."""
@@ -386,7 +392,10 @@ class RobustDDQN(Agent):
         it: computed here, or started in the policy process."""
         b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
         if self.model is not None:
-            b = self.model.augment(b, self.model_rows(), self.replay, self.rng)
+            steps = int(self.cfg["robust"].get("model_steps", 1))  # older configs: one step
+            b = self.model.augment(
+                b, self.model_rows(), self.replay, self.rng, steps, self.cost_greedy_moves
+            )
         both = self.tensor(np.concatenate([b.obs, b.next_obs]))
         with torch.no_grad():
             feat = self.q_c.encode(both)

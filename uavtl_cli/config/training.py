@@ -266,6 +266,15 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             4.0,
         ),
+        "model_steps": Field(
+            "int",
+            1,
+            "moves of each experience-model row: after its drawn first move it goes on with "
+            "the agent's cost-greedy move (argmin Q_C) through the model, like the replay's "
+            "n-step rows, stopping at the goal or before a move into a place not yet measured",
+            1,
+            1000,
+        ),
         "straight_share": Field(
             "float",
             0.0,
