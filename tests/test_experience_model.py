@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -149,6 +151,22 @@ def test_model_share_is_validated():
     with pytest.raises(BadInputError, match="observe_time"):
         resolve_training({"algo": "robust", "observe_time": True, "robust": {"model_share": 0.5}})
     assert resolve_training({"algo": "robust"})["robust"]["model_share"] == 0.0
+    with pytest.raises(BadInputError, match="cost_bonus"):
+        resolve_training({"algo": "robust", "robust": {"model_share": 0.5, "cost_bonus": 1.0}})
+    # a transfer learner's --config lands on its teacher's config: checked the same way
+    from uavtl_cli.transfer.api import learner_config
+
+    teacher = resolve_training({"algo": "robust", "observe_time": True})
+    with pytest.raises(BadInputError, match="observe_time"):
+        learner_config(teacher, {}, True, config_data={"robust": {"model_share": 0.5}})
+    cfg = resolve_training(
+        {**SMALL, "algo": "robust", "robust": {**SMALL["robust"], "model_share": 0.5}}
+    )
+    coarse = replace(make_world(n=10), cell_size_m=5.0)  # two map cells per move
+    with pytest.raises(BadInputError, match="one move per map cell"):
+        make_agent(cfg, coarse, "cpu")
+    with pytest.raises(BadInputError, match="terminate_on_violation"):
+        make_agent(cfg, make_world(n=10, terminate_on_violation=True), "cpu")
 
 
 def test_multi_step_model_rows_sum_what_the_simulator_would_give_along_the_same_moves():

@@ -100,17 +100,21 @@ def test_experience_model_rows_go_through_the_policy_process_unchanged(world):  
     w, _ = world
     inline = _filled_agent(w, "off", model_share=0.5)
     remote = _filled_agent(w, "on", model_share=0.5)
-    rows = set()
-    for _ in range(40):
+    rows = []
+    for k in range(40):
+        if k == 0:  # the first batch, which starts the child, without model rows
+            arrivals = [agent.model.arrivals.copy() for agent in (inline, remote)]
+            inline.model.arrivals[:] = remote.model.arrivals[:] = 0
         pre = inline.draw_batch(train_policy=True)
-        rows.add(len(pre.batch.idx))
+        rows.append(len(pre.batch.idx))
         inline.prefetched = pre
         remote.prefetched = remote.draw_batch(train_policy=True)
+        if k == 0:
+            inline.model.arrivals, remote.model.arrivals = arrivals
         assert inline.learn() == remote.learn()
         assert inline.latest_policy_loss() == remote.latest_policy_loss()
-    assert max(rows) == 16 + 8 and remote.policy_worker is not None
-    # sized for the fullest batch, whatever the first one held
-    assert min(f.shape[0] for f in remote.policy_worker.feats) >= 2 * (16 + 8)
+    # the child's buffers, made for the first batch, hold the fuller ones after it
+    assert rows[0] == 16 and max(rows) == 16 + 8 and remote.policy_worker is not None
     a, b = inline.state_dict(), remote.state_dict()
     for key in ("model_arrivals", "model_failures", "model_blocked"):
         assert torch.equal(a["counters"].pop(key), b["counters"].pop(key))

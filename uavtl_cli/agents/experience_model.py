@@ -13,9 +13,11 @@ carries, besides its replayed n-step transitions, one-step transitions (s, a, c,
 uniformly drawn actions at replayed places whose outcome the agent has already measured.
 
 Nothing here reads a map: the arrival cells, their failures and the blocked cells are the
-agent's own training moves (the teacher's advice included). Where a lattice cell holds several
-of the simulator's map cells (a step longer than the map's cells), the failure is the mean the
-agent measured there, an expectation.
+agent's own training moves (the teacher's advice included). The model is exact where one move
+is one map cell (every shipped scenario: 10 m steps over 10 m cells); with another step a
+lattice cell would hold parts of several map cells, and a flight ended by a violation
+(``terminate_on_violation``) depends on the failures so far, which a place does not know, so
+both are refused (``check_model_world``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,18 @@ from collections.abc import Callable
 import numpy as np
 
 from uavtl_cli.agents.replay import Batch
+from uavtl_cli.errors import BadInputError
+
+
+def check_model_world(world) -> None:
+    """Refuse a world where the model's one-step outcomes would not be the simulator's."""
+    if not np.isclose(world.step_m, world.cell_size_m):
+        raise BadInputError(
+            f"robust.model_share needs one move per map cell (mission.step_m {world.step_m:g} m, "
+            f"cell_size_m {world.cell_size_m:g} m)"
+        )
+    if world.terminate_on_violation:
+        raise BadInputError("robust.model_share needs mission.terminate_on_violation: false")
 
 
 class ExperienceModel:

@@ -40,7 +40,7 @@ import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
-from uavtl_cli.agents.experience_model import ExperienceModel
+from uavtl_cli.agents.experience_model import ExperienceModel, check_model_world
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -127,6 +127,7 @@ class RobustDDQN(Agent):
         # robust.model_share: one-step transitions of untried moves from what the agent has seen
         self.model: ExperienceModel | None = None
         if self.model_share > 0:
+            check_model_world(world)
             self.model = ExperienceModel(
                 world, self.failure_cost, self.replay.gamma_d, cfg["discount"]
             )

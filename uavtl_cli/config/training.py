@@ -338,11 +338,23 @@ def resolve_training(
         if not isinstance(data, dict):
             raise BadInputError(f"{source}: the top level must be a mapping of keys")
         merge_validated(TRAIN_SCHEMA, cfg, data, source)
-    if cfg["robust"]["timeout_cost"] > 0 and not cfg["observe_time"]:
+    check_combinations(cfg, source)
+    return cfg
+
+
+def check_combinations(cfg: dict[str, Any], source: str) -> None:
+    """Refuse keys that are valid alone but not together (for a transfer learner too, whose
+    ``--config`` lands on its teacher's config). Configs made before a key existed lack it."""
+    robust = cfg["robust"]
+    observe_time = cfg.get("observe_time", False)
+    if robust.get("timeout_cost", 0.0) > 0 and not observe_time:
         # a position-only agent bootstraps through the time limit: a terminal cost there
         # would be a cost its state cannot predict
         raise BadInputError(f"{source}: robust.timeout_cost needs observe_time: true")
-    if cfg["robust"]["model_share"] > 0 and cfg["observe_time"]:
-        # the model knows places, not the clock a transition would need
-        raise BadInputError(f"{source}: robust.model_share needs observe_time: false")
-    return cfg
+    if robust.get("model_share", 0.0) > 0:
+        if observe_time:  # the model knows places, not the clock a transition would need
+            raise BadInputError(f"{source}: robust.model_share needs observe_time: false")
+        if robust.get("cost_bonus", 0.0) > 0:  # the model's rows would lack the bonus
+            raise BadInputError(
+                f"{source}: robust.model_share and robust.cost_bonus exclude each other"
+            )

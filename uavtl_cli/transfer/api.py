@@ -91,7 +91,7 @@ def learner_config(
     rate and explores by Boltzmann draws from ``DUELING_EXPLORE_TEMPERATURE`` unless
     ``config_data`` sets ``dueling.lr`` or ``dueling.explore_temperature``."""
     from uavtl_cli.config.scenario import merge_validated
-    from uavtl_cli.config.training import TRAIN_SCHEMA
+    from uavtl_cli.config.training import TRAIN_SCHEMA, check_combinations
 
     tcfg = copy.deepcopy(teacher_tcfg)
     if config_data:
@@ -103,6 +103,7 @@ def learner_config(
                     f"{config_source}: key '{'.'.join(path)}' would change the teacher's "
                     f"architecture ({theirs} -> {ours}); weight transfer needs the same"
                 )
+        check_combinations(tcfg, config_source)
     tcfg.update({k: v for k, v in overrides.items() if v is not None})
     if weights:
         tcfg["robust"]["init_steps"] = 0
