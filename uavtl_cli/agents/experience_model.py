@@ -1,5 +1,5 @@
 """The robust agent's model of its own experience (``robust.model_share``): Dyna-style
-one-step transitions for the moves it has not tried.
+transitions for the moves it has not tried.
 
 The diagnosis behind it (docs/training.md, "A position-only policy reaches the oracle"): where
 the highrise agent's Q_C is wrong, the optimal move has seldom or never been tried from that
@@ -30,6 +30,19 @@ from uavtl_cli.agents.replay import Batch
 from uavtl_cli.errors import BadInputError
 
 
+def lattice_side(world) -> int:
+    """Lattice cells one move wide along each side of the area: the geometry alone (the area
+    and the step), shared by the visit counts and the experience model."""
+    return int(np.ceil(world.area_m / world.step_m))
+
+
+def lattice_cells(pos_m: np.ndarray, world) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice cells (ix, iy) of positions ``(n, 2)`` [m]."""
+    cell = np.floor(pos_m / world.step_m).astype(np.int64)
+    cell = np.clip(cell, 0, lattice_side(world) - 1)
+    return cell[:, 0], cell[:, 1]
+
+
 def check_model_world(world) -> None:
     """Refuse a world where the model's one-step outcomes would not be the simulator's."""
     if not np.isclose(world.step_m, world.cell_size_m):
@@ -52,16 +65,13 @@ class ExperienceModel:
         self.failure_cost = float(failure_cost)
         self.discount = float(discount)
         self.constraint_discount = float(constraint_discount)
-        side = int(np.ceil(world.area_m / world.step_m))
+        side = lattice_side(world)
         self.arrivals = np.zeros((side, side), np.int64)
         self.failures = np.zeros((side, side), np.float64)
         self.blocked = np.zeros((side, side), np.bool_)
 
     def cells(self, pos_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lattice cells (one move wide) of positions ``(n, 2)`` [m]."""
-        side = self.arrivals.shape[0]
-        cell = np.clip(np.floor(pos_m / self.world.step_m).astype(np.int64), 0, side - 1)
-        return cell[:, 0], cell[:, 1]
+        return lattice_cells(pos_m, self.world)
 
     def inside(self, pos_m: np.ndarray) -> np.ndarray:
         return ((pos_m >= 0.0) & (pos_m < self.world.area_m)).all(axis=1)

@@ -40,7 +40,12 @@ import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
-from uavtl_cli.agents.experience_model import ExperienceModel, check_model_world
+from uavtl_cli.agents.experience_model import (
+    ExperienceModel,
+    check_model_world,
+    lattice_cells,
+    lattice_side,
+)
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -122,9 +127,9 @@ class RobustDDQN(Agent):
         # robust.cost_bonus: cells of one move from the area's size and the step, the geometry
         self.visit_counts: np.ndarray | None = None
         if self.count_bonus > 0 or self.cost_bonus > 0:
-            side = int(np.ceil(world.area_m / world.step_m))
+            side = lattice_side(world)
             self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
-        # robust.model_share: one-step transitions of untried moves from what the agent has seen
+        # robust.model_share: transitions of untried moves from what the agent has seen
         self.model: ExperienceModel | None = None
         if self.model_share > 0:
             check_model_world(world)
@@ -200,10 +205,10 @@ class RobustDDQN(Agent):
 
     def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
         """The lattice cell (one move wide) of an observation, for the visit counts."""
-        side = self.visit_counts.shape[0]
-        cell = np.floor(np.asarray(obs[:2], np.float64) * self.world.area_m / self.world.step_m)
-        ix, iy = np.clip(cell.astype(np.int64), 0, side - 1)
-        return int(ix), int(iy)
+        ix, iy = lattice_cells(
+            np.asarray(obs[:2], np.float64)[None] * self.world.area_m, self.world
+        )
+        return int(ix[0]), int(iy[0])
 
     @property
     def twin_constraint(self) -> bool:
