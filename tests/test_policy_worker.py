@@ -14,6 +14,7 @@ import torch
 
 from tests.test_training import SMALL as TRAIN_SMALL
 from tests.test_training import _evals, _logs, world  # noqa: F401  (fixture)
+from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.training.loop import Trainer, load_checkpoint, make_agent
@@ -116,7 +117,7 @@ def test_experience_model_rows_go_through_the_policy_process_unchanged(world):  
     # the child's buffers, made for the first batch, hold the fuller ones after it
     assert rows[0] == 16 and max(rows) == 16 + 8 and remote.policy_worker is not None
     a, b = inline.state_dict(), remote.state_dict()
-    for key in ("model_arrivals", "model_failures", "model_blocked"):
+    for key in ExperienceModel.STATE_KEYS:
         assert torch.equal(a["counters"].pop(key), b["counters"].pop(key))
     _assert_same_state(a, b)
     remote.close()

@@ -17,6 +17,7 @@ import torch
 import yaml
 
 from tests.cli_helpers import cli_env, run_uavtl
+from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.maps.builder import build_city_map
@@ -120,9 +121,8 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
         a["counters"].pop("visit_counts", None),
         b["counters"].pop("visit_counts", None),
     )
-    model_keys = ("model_arrivals", "model_failures", "model_blocked")
-    model_a = [a["counters"].pop(k, None) for k in model_keys]
-    model_b = [b["counters"].pop(k, None) for k in model_keys]
+    model_a = [a["counters"].pop(k, None) for k in ExperienceModel.STATE_KEYS]
+    model_b = [b["counters"].pop(k, None) for k in ExperienceModel.STATE_KEYS]
     assert a["counters"] == b["counters"]
     if robust and "model_share" in robust:  # measured on the way, and the same after the resume
         assert model_a[0].sum() > 0

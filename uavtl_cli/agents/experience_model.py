@@ -134,16 +134,16 @@ class ExperienceModel:
         first = self.transitions(obs, actions)
         keep = np.flatnonzero(first["known"])[:rows]
         k = len(keep)
-        cost, constraint = np.zeros(k), np.zeros(k)
-        g, g_d = np.ones(k), np.ones(k)
-        done = np.zeros(k)
-        place, action = obs[keep].copy(), actions[keep].copy()
-        alive = np.ones(k, np.bool_)
-        for step in range(steps):
-            if step > 0:
-                if next_actions is None or not alive.any():
-                    break
-                action[alive] = next_actions(place[alive])
+        # the first move, already known for every kept row
+        cost, constraint = first["cost"][keep], first["constraint"][keep]
+        g, g_d = np.full(k, self.discount), np.full(k, self.constraint_discount)
+        place, done = first["next_obs"][keep], first["done"][keep]
+        action = actions[keep].copy()
+        alive = done == 0
+        for _ in range(1, steps):
+            if next_actions is None or not alive.any():
+                break
+            action[alive] = next_actions(place[alive])
             move = self.transitions(place, action)
             go = alive & move["known"]
             cost[go] += g[go] * move["cost"][go]

@@ -259,10 +259,10 @@ TRAIN_SCHEMA: Schema = {
             "float",
             0.0,
             "rows of the agent's own experience model per minibatch, as a share of batch_size, "
-            "added to the replayed rows: one-step transitions of uniformly drawn moves from "
-            "replayed places whose arrival the agent has measured (per lattice cell one move "
-            "wide: the failures seen on arrival, the cells found blocked; no map), so Q_C learns "
-            "the moves it has not tried (Dyna; 0 = off)",
+            "added to the replayed rows: transitions (of model_steps moves) of uniformly drawn "
+            "moves from replayed places whose arrival the agent has measured (per lattice "
+            "cell one move wide: the failures seen on arrival, the cells found blocked; no "
+            "map), so Q_C learns the moves it has not tried (Dyna; 0 = off)",
             0.0,
             4.0,
         ),
