@@ -98,6 +98,7 @@ def _evals(run: Path) -> list[dict]:
         ("robust", False, {"cost_bonus": 1.0, "cost_bonus_until": 1.0}, None),
         ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
         ("robust", False, {"model_share": 0.5, "model_steps": 3}, None),  # the model is state
+        ("robust", False, {"cost_trace_cut": 0.0}, None),  # the windows' first steps are state
     ],
 )
 def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust, top):
@@ -137,7 +138,7 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
         assert full_state["probe"]["rng"] == cut_state["probe"]["rng"]
     else:
         assert "probe" not in full_state
-    if robust and "model_share" not in robust:  # counted, and the same after the resume
+    if robust and {"count_bonus", "cost_bonus"} & set(robust):  # counted, the same resumed
         assert counts_a.sum() > 0 and torch.equal(counts_a, counts_b)
     else:
         assert counts_a is None and counts_b is None

@@ -152,6 +152,18 @@ class Batch:
     discount_d: np.ndarray  # the constraint's bootstrap discount alpha_d^k
 
 
+@dataclass
+class Continuations:
+    """What happened inside stored n-step windows (``NStepPrioritizedReplay.continuations``):
+    arrays of shape (rows, N1 - 1) for the moves after each window's first."""
+
+    obs: np.ndarray  # s_{t+i}
+    action: np.ndarray  # a_{t+i}
+    cost: np.ndarray  # c_{t+i}, undiscounted
+    first_cost: np.ndarray  # c_t (rows,)
+    valid: np.ndarray  # True while slot i is a continuation of the window (a prefix)
+
+
 class NStepPrioritizedReplay:
     """Ring buffer of n-step transitions with window-based priorities."""
 
@@ -168,6 +180,8 @@ class NStepPrioritizedReplay:
         "eps",
         "episode",
         "td",
+        "step_cost",
+        "step_index",
     )
 
     def __init__(
@@ -198,6 +212,12 @@ class NStepPrioritizedReplay:
         self.eps = np.zeros(capacity)
         self.episode = np.full(capacity, -1, np.int64)
         self.td = np.zeros(capacity)
+        # the window's first step alone: its cost and its index in the episode, so that the
+        # stored transitions j, j + 1, ... of one episode give the moves inside j's window
+        # (``continuations``); -1: not known (checkpoints made before the fields existed)
+        self.step_cost = np.zeros(capacity)
+        self.step_index = np.full(capacity, -1, np.int64)
+        self.episode_steps = 0  # steps of the current episode added so far
         self.tree = SumTree(capacity)
         self.pos = 0
         self.size = 0
@@ -234,9 +254,11 @@ class NStepPrioritizedReplay:
                 bool(store),
             )
         )
+        self.episode_steps += 1
         if terminated or truncated:
             while self.window:
                 self._emit(eps, episode)
+            self.episode_steps = 0
         elif len(self.window) == self.n_step:
             self._emit(eps, episode)
 
@@ -251,16 +273,20 @@ class NStepPrioritizedReplay:
             gd *= self.gamma_d
         obs, action = self.window[0][0], self.window[0][1]
         next_obs, terminal = self.window[-1][5], self.window[-1][6]
+        first = (self.window[0][2], self.episode_steps - len(self.window))
         if self.window[0][7]:
-            self._store(obs, action, c, d, r, next_obs, float(terminal), (g, gd), eps, episode)
+            self._store(
+                obs, action, c, d, r, next_obs, float(terminal), (g, gd), eps, episode, first
+            )
         self.window.pop(0)
 
-    def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode) -> None:
+    def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode, first) -> None:
         i = self.pos
         self.obs[i], self.action[i], self.cost[i], self.constraint[i] = obs, action, c, d
         self.reward[i], self.next_obs[i], self.done[i] = r, next_obs, done
         self.discount[i], self.discount_d[i] = discount
         self.eps[i], self.episode[i], self.td[i] = eps, episode, self.max_td
+        self.step_cost[i], self.step_index[i] = first
         self.tree.update(np.array([i]), np.array([self._priority(self.max_td)]))
         self.pos = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -331,6 +357,32 @@ class NStepPrioritizedReplay:
         dist_win = (win - self.pos) % self.capacity
         return dist_win < dist_start
 
+    def continuations(self, idx: np.ndarray) -> Continuations:
+        """The moves inside each stored transition's n-step window after its first: for
+        i = 1 .. N1 - 1 the place s_{t+i}, the move a_{t+i} and its cost c_{t+i}, read from
+        the stored transition that starts there (j + i in the ring, of the same episode and
+        the next step index). ``valid`` ends at the first slot that is not such a
+        continuation: the window's end (an episode end, where the next slot starts another
+        episode), a step stored without a transition (``store=False``), a slot overwritten
+        since, or a row that is not in the replay (index -1, an experience-model row)."""
+        idx = np.asarray(idx, np.int64)
+        offsets = np.arange(1, self.n_step)
+        slots = (idx[:, None] + offsets[None, :]) % self.capacity
+        inside = (idx >= 0)[:, None] & (slots < self.size)
+        here = np.where(idx >= 0, idx, 0)
+        same = (self.episode[slots] == self.episode[here][:, None]) & (
+            self.step_index[slots] == self.step_index[here][:, None] + offsets[None, :]
+        )
+        known = (self.step_index[here] >= 0)[:, None]
+        valid = np.cumprod(inside & same & known, axis=1).astype(bool)
+        return Continuations(
+            obs=self.obs[slots],
+            action=self.action[slots],
+            cost=self.step_cost[slots],
+            first_cost=np.where(idx >= 0, self.step_cost[here], 0.0),
+            valid=valid,
+        )
+
     # -- checkpointing ---------------------------------------------------------------------
     def state_dict(self) -> dict:
         state = {f: getattr(self, f)[: self.size].copy() for f in self.FIELDS}
@@ -340,14 +392,21 @@ class NStepPrioritizedReplay:
             max_td=self.max_td,
             tree=self.tree.tree.copy(),
             window=[list(w) for w in self.window],
+            episode_steps=self.episode_steps,
         )
         return state
 
     def load_state_dict(self, state: dict) -> None:
         size = int(state["size"])
         for f in self.FIELDS:
-            # checkpoints made before discount_d existed shared one discount
-            getattr(self, f)[:size] = state[f] if f in state else state["discount"]
+            if f in state:
+                getattr(self, f)[:size] = state[f]
+            elif f == "discount_d":  # checkpoints made before it existed shared one discount
+                getattr(self, f)[:size] = state["discount"]
+            else:  # made before the first step's fields: no window can be looked into
+                getattr(self, f)[:size] = -1 if f == "step_index" else 0.0
+        # made before it was kept: the steps of the episode the window holds
+        self.episode_steps = int(state.get("episode_steps", len(state["window"])))
         self.pos, self.size, self.max_td = int(state["pos"]), size, float(state["max_td"])
         self.tree.tree[:] = state["tree"]
         self.tree.rebuild_mins()

@@ -56,6 +56,7 @@ from uavtl_cli.agents.networks import (
 from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
 from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+from uavtl_cli.agents.trace_cut import find_cost_cuts
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.policies.yardsticks import greedy_actions
 
@@ -185,11 +186,39 @@ class RobustDDQN(Agent):
     def model_share(self) -> float:
         return float(self.cfg["robust"].get("model_share", 0.0))  # older configs: none
 
+    @property
+    def cost_trace_cut(self) -> float | None:
+        return self.cfg["robust"].get("cost_trace_cut")  # older configs: uncut targets
+
+    def cut_cost_targets(self, b: Batch, y_c: torch.Tensor) -> torch.Tensor:
+        """``y_c`` with the rows whose window left the cost-greedy policy cut there
+        (``robust.cost_trace_cut``; uavtl_cli/agents/trace_cut.py)."""
+        gamma = self.cfg["discount"]
+        cut = find_cost_cuts(
+            self.replay.continuations(b.idx),
+            self.cost_values,
+            self.cost_trace_cut,
+            gamma,
+        )
+        if cut.rows.size == 0:
+            return y_c
+        with torch.no_grad():
+            value = self.cost_q(self.tensor(cut.obs), target=True)
+        value = value.gather(1, torch.as_tensor(cut.action, device=self.device)[:, None])[:, 0]
+        y_c = y_c.clone()
+        rows = torch.as_tensor(cut.rows, device=self.device)
+        y_c[rows] = self.tensor(cut.cost) + self.tensor(gamma**cut.steps) * value
+        return y_c
+
+    def cost_values(self, obs: np.ndarray) -> torch.Tensor:
+        """Q_C(s, .) of the online network at observations, without gradients."""
+        with torch.no_grad():
+            return self.cost_q(self.tensor(obs))
+
     def cost_greedy_moves(self, obs: np.ndarray) -> np.ndarray:
         """argmin_a Q_C(s, a) at normalised positions: how the experience model's rollouts go
         on after their first move."""
-        with torch.no_grad():
-            return self.cost_q(self.tensor(obs)).argmin(1).cpu().numpy()
+        return self.cost_values(obs).argmin(1).cpu().numpy()
 
     def model_rows(self) -> int:
         """The most experience-model rows a minibatch carries (fewer where the model has
@@ -455,6 +484,8 @@ class RobustDDQN(Agent):
             q_c_next_target = self.cost_q(both[n:], target=True, prior=prior_next, features=f_nxt)
             q_d_next_target = self.constraint_q(f_nxt, target=True)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
+            if self.cost_trace_cut is not None:
+                y_c = self.cut_cost_targets(b, y_c)
             y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]

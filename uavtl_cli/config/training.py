@@ -275,6 +275,16 @@ TRAIN_SCHEMA: Schema = {
             1,
             1000,
         ),
+        "cost_trace_cut": Field(
+            "float",
+            None,
+            "delta: Q_C's n-step target is cut at the first move inside its window that costs "
+            "more than delta above the cost-greedy move by the online Q_C, and bootstraps "
+            "there with the cost-greedy move (Watkins's Q(lambda) cut, in cost units; Q_D "
+            "keeps its whole window; null = off, the paper's uncorrected n-step targets)",
+            0.0,
+            nullable=True,
+        ),
         "straight_share": Field(
             "float",
             0.0,
