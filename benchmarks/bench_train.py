@@ -79,8 +79,10 @@ def main() -> None:
         ("robust", {"algo": "robust", **off}),
         ("robust, policy process", {"algo": "robust", "policy_process": True}),
         ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}, **off}),
-        # the wider Q networks of the recommended configuration (docs/training.md)
-        ("robust, wide Q", {"algo": "robust", "robust": {"q_hidden": [128, 128, 64]}, **off}),
+        # the paper's Q widths (the default is twice as wide since 2026-12-22, docs/training.md)
+        ("robust, paper Q", {"algo": "robust", "robust": {"q_hidden": [64, 64, 32]}, **off}),
+        # Q_C's targets cut inside their windows (robust.cost_trace_cut, docs/training.md)
+        ("robust, trace cut", {"algo": "robust", "robust": {"cost_trace_cut": 0.5}, **off}),
         ("dueling", {"algo": "dueling"}),
     )
     trainers = {
@@ -140,10 +142,15 @@ def main() -> None:
         "in-process / policy process (the default on 2+ cores) per update: "
         f"{', '.join(f'{r:.2f}' for r in split)}"
     )
-    wide = [a / b for a, b in zip(rounds["robust, wide Q"], rounds["robust"], strict=True)]
+    wide = [a / b for a, b in zip(rounds["robust"], rounds["robust, paper Q"], strict=True)]
     print(
-        "wide Q (128-128-64) / the paper's 64-64-32 per update: "
+        "the default's Q (128-128-64) / the paper's 64-64-32 per update: "
         f"{', '.join(f'{r:.2f}' for r in wide)}"
+    )
+    cut = [a / b for a, b in zip(rounds["robust, trace cut"], rounds["robust"], strict=True)]
+    print(
+        "trace cut (cost_trace_cut 0.5) / the default per update: "
+        f"{', '.join(f'{r:.2f}' for r in cut)}"
     )
     whole = step_rounds["robust"], step_rounds["robust, policy process"]
     print(
@@ -160,9 +167,11 @@ def filled_trainer(world, cfg: dict):
     transitions of its behaviour policy, stored by the training loop's own episodes, warmed up
     by 20 updates."""
     from uavtl_cli.sim.core import UAVBatch
+    from uavtl_cli.training.curriculum import resolve_long_starts
     from uavtl_cli.training.loop import Trainer
     from uavtl_cli.training.runs import RunDir
 
+    cfg = resolve_long_starts(cfg, world)  # the curriculum's nulls, as run_training does
     unused = RunDir(Path(tempfile.gettempdir()) / "uavtl-bench-unused-run")
     trainer = Trainer(unused, {**cfg, "learning_starts": 10**9}, world, {"episodes": 40, "seed": 1})
     agent, batch = trainer.agent, UAVBatch(world, 1)
