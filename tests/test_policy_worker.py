@@ -123,6 +123,21 @@ def test_experience_model_rows_go_through_the_policy_process_unchanged(world):  
     remote.close()
 
 
+def test_cut_cost_targets_leave_the_policy_process_bit_for_bit(world):  # noqa: F811
+    """robust.cost_trace_cut changes only the parent's Q_C targets: the updates with the
+    policy step in the child are the in-process ones to the last bit."""
+    w, _ = world
+    inline = _filled_agent(w, "off", cost_trace_cut=0.0)
+    remote = _filled_agent(w, "on", cost_trace_cut=0.0)
+    b = inline.replay.sample(16, np.random.default_rng(0), 1.0)
+    assert inline.replay.continuations(b.idx).valid.any()
+    for _ in range(40):
+        assert inline.learn() == remote.learn()
+        assert inline.latest_policy_loss() == remote.latest_policy_loss()
+    _assert_same_state(inline.state_dict(), remote.state_dict())
+    remote.close()
+
+
 def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(world):  # noqa: F811
     """Inside an episode an update computes the next action's distribution before its
     policy step and draws the next batch; the child then hands the distribution over and
