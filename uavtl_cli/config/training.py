@@ -277,11 +277,12 @@ TRAIN_SCHEMA: Schema = {
         ),
         "cost_trace_cut": Field(
             "float",
-            None,
+            0.5,
             "delta: Q_C's n-step target is cut at the first move inside its window that costs "
             "more than delta above the cost-greedy move by the online Q_C, and bootstraps "
             "there with the cost-greedy move (Watkins's Q(lambda) cut, in cost units; Q_D "
-            "keeps its whole window; null = off, the paper's uncorrected n-step targets)",
+            "keeps its whole window; null = off, the paper's uncorrected n-step targets; 0.5, "
+            "one move's cost, is the default since 2026-12-23, runs made before keep null)",
             0.0,
             nullable=True,
         ),
