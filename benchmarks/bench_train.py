@@ -81,8 +81,8 @@ def main() -> None:
         ("robust, one Q_D", {"algo": "robust", "robust": {"twin_constraint": False}, **off}),
         # the paper's Q widths (the default is twice as wide since 2026-12-22, docs/training.md)
         ("robust, paper Q", {"algo": "robust", "robust": {"q_hidden": [64, 64, 32]}, **off}),
-        # Q_C's targets cut inside their windows (robust.cost_trace_cut, docs/training.md)
-        ("robust, trace cut", {"algo": "robust", "robust": {"cost_trace_cut": 0.5}, **off}),
+        # Q_C's targets uncut (robust.cost_trace_cut, the default 0.5 since 2026-12-23)
+        ("robust, uncut", {"algo": "robust", "robust": {"cost_trace_cut": None}, **off}),
         ("dueling", {"algo": "dueling"}),
     )
     trainers = {
@@ -147,9 +147,9 @@ def main() -> None:
         "the default's Q (128-128-64) / the paper's 64-64-32 per update: "
         f"{', '.join(f'{r:.2f}' for r in wide)}"
     )
-    cut = [a / b for a, b in zip(rounds["robust, trace cut"], rounds["robust"], strict=True)]
+    cut = [a / b for a, b in zip(rounds["robust"], rounds["robust, uncut"], strict=True)]
     print(
-        "trace cut (cost_trace_cut 0.5) / the default per update: "
+        "the default's trace cut (cost_trace_cut 0.5) / uncut targets per update: "
         f"{', '.join(f'{r:.2f}' for r in cut)}"
     )
     whole = step_rounds["robust"], step_rounds["robust, policy process"]
