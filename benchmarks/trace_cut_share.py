@@ -18,7 +18,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from uavtl_cli.agents.trace_cut import find_cost_cuts
 
@@ -28,10 +27,7 @@ from _common import load_runs, one_line_errors, runs_parser  # noqa: E402
 
 def greedy_value(agent, obs: np.ndarray) -> np.ndarray:
     """Q_C^-(s, argmin_a Q_C(s, a)): the double-Q value of the cost-greedy move."""
-    with torch.no_grad():
-        x = agent.tensor(obs)
-        choice = agent.cost_q(x).argmin(1, keepdim=True)
-        return agent.cost_q(x, target=True).gather(1, choice)[:, 0].double().numpy()
+    return agent.target_cost_of(obs, agent.cost_greedy_moves(obs)).double().numpy()
 
 
 def main() -> None:

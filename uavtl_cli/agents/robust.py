@@ -202,13 +202,18 @@ class RobustDDQN(Agent):
         )
         if cut.rows.size == 0:
             return y_c
-        with torch.no_grad():
-            value = self.cost_q(self.tensor(cut.obs), target=True)
-        value = value.gather(1, torch.as_tensor(cut.action, device=self.device)[:, None])[:, 0]
+        value = self.target_cost_of(cut.obs, cut.action)
         y_c = y_c.clone()
         rows = torch.as_tensor(cut.rows, device=self.device)
         y_c[rows] = self.tensor(cut.cost) + self.tensor(gamma**cut.steps) * value
         return y_c
+
+    def target_cost_of(self, obs: np.ndarray, action: np.ndarray) -> torch.Tensor:
+        """Q_C^-(s, a) of the target network at observations, for the given moves (the value
+        half of a double-Q bootstrap), without gradients."""
+        with torch.no_grad():
+            q = self.cost_q(self.tensor(obs), target=True)
+        return q.gather(1, torch.as_tensor(action, device=self.device)[:, None])[:, 0]
 
     def cost_values(self, obs: np.ndarray) -> torch.Tensor:
         """Q_C(s, .) of the online network at observations, without gradients."""
