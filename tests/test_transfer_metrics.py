@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from tests.cli_helpers import run_uavtl
+from uavtl_cli.cli.eval_commands import results_folder_name
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.transfer_metrics import (
     area_under_curve,
@@ -281,6 +282,34 @@ def test_cli_compare_default_folder_and_warnings(tmp_path):
     assert any("different evaluation settings" in line for line in warnings)
     rows = json.loads((tmp_path / "eval" / "tl-sc" / "compare.json").read_text())["rows"]
     assert rows[0]["threshold"] == 0.9 and rows[0]["tl_run"] == "tl"
+
+
+LONG_TL = "highrise-robust-ctc05-tl-no-weights-e1000-s0"
+LONG_SCRATCH = [f"highrise-robust-ctc05-mmwave-scratch-e1000-s{s}" for s in "01"]
+
+
+def test_results_folder_name_keeps_long_joins_apart():
+    assert results_folder_name(("tl", "sc")) == "tl-sc"
+    a, b = (results_folder_name((LONG_TL, name)) for name in LONG_SCRATCH)
+    joins = ["-".join((LONG_TL, name)) for name in LONG_SCRATCH]
+    assert joins[0][:80] == joins[1][:80] and joins[0] != joins[1]  # the old cut collided
+    assert len(a) == len(b) == 80 and a != b and a.startswith(LONG_TL)
+    assert a == results_folder_name((LONG_TL, LONG_SCRATCH[0]))  # deterministic
+
+
+def test_cli_compare_long_names_write_separate_folders(tmp_path):
+    """Comparing one learner with two scratch seeds keeps both tables (names past 80 chars)."""
+    tl, scratch = LONG_TL, LONG_SCRATCH
+    make_run(tmp_path, tl, [0, 100], [0.2, 0.4], final=0.4, transfer=TRANSFER)
+    for name, final in zip(scratch, (0.3, 0.35), strict=True):
+        make_run(tmp_path, name, [0, 100], [0.1, 0.3], final=final)
+    for name in scratch:
+        res = run_uavtl("eval", "--compare", tl, name, workdir=tmp_path, timeout=120)
+        assert res.returncode == 0, res.stderr
+    folders = sorted((tmp_path / "eval").iterdir())
+    assert len(folders) == 2
+    rows = [json.loads((f / "compare.json").read_text())["rows"][0] for f in folders]
+    assert sorted(r["scratch_run"] for r in rows) == scratch
 
 
 @pytest.mark.parametrize(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import click
@@ -24,6 +25,20 @@ map_option = click.option(
     default=None,
     help="Use this map file; it must have been built for the scenario.",
 )
+
+
+def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> str:
+    """The default output folder of a set of runs: their names joined by '-'.
+
+    Past ``limit`` characters the join is cut and a digest of the whole join appended, so two
+    sets whose joins share the first ``limit`` characters (``A`` against ``B-s0`` and against
+    ``B-s1``) never write into one folder.
+    """
+    joined = "-".join(names)
+    if len(joined) <= limit:
+        return joined
+    digest = hashlib.sha256(joined.encode()).hexdigest()[:8]
+    return f"{joined[: limit - 9]}-{digest}"
 
 
 @click.command("eval")
@@ -140,7 +155,7 @@ def eval_command(
     names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
     if names:
         rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed, checkpoint)
-        default_out = Path(workdir) / "eval" / ("runs" if not runs else "-".join(runs)[:80])
+        default_out = Path(workdir) / "eval" / ("runs" if not runs else results_folder_name(runs))
     else:  # yardsticks: the named ones, or all three when there is nothing else to evaluate
         rows = _eval_yardsticks(
             env,
@@ -198,7 +213,7 @@ def _compare(workdir: Path, names: tuple[str, str], threshold: float, out_dir) -
 
     tl, scratch = (find_run(workdir, name) for name in names)
     row = compare_runs(tl, scratch, threshold)
-    out = Path(out_dir) if out_dir else workdir / "eval" / "-".join(names)[:80]
+    out = Path(out_dir) if out_dir else workdir / "eval" / results_folder_name(names)
     paths = write_compare_tables(row, out)
     for warning in row["warnings"]:
         click.echo(f"warning: {warning}", err=True)
