@@ -49,6 +49,11 @@ def main() -> None:
     ap.add_argument("--interrupt-after", type=float, default=0.0, help="Ctrl-C after S seconds")
     ap.add_argument("--no-reference", action="store_true")
     args = ap.parse_args()
+    # A script started in the background by a shell without job control (`nohup ... &` in a
+    # script) inherits SIGINT ignored, and so would every `uavtl` it starts: the Ctrl-C of
+    # --interrupt-after would then do nothing and the run would finish in one part. Give the
+    # children Python's usual Ctrl-C handling back.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from _common import machine
 
     root = Path(tempfile.mkdtemp(prefix="bench-reproduce-"))
@@ -93,6 +98,8 @@ def main() -> None:
         )
         total += dt
         parts.append(f"{dt:.0f} s (exit {rc})")
+        if timeout is not None and dt > timeout and rc != 130:
+            print(f"note: Ctrl-C was sent at {timeout:.0f} s but the run finished (exit {rc})")
         first = False
         if rc != 130:
             break
