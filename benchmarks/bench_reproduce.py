@@ -9,7 +9,7 @@ highrise sub6 (the quick profile's unit of work), so the ratios say how many suc
 grid costs on this machine today: one run alone (``--reference alone``; the figure of every
 earlier entry in docs/performance.md) and two side by side with one thread each, as the sweep
 runs its jobs (``--reference pair``). They can disagree: on 2026-12-24 the lone run was faster
-than on the host before while the sweep's side-by-side runs were slower. ``both`` (the default)
+than on the machine before while the sweep's side-by-side runs were slower. ``both`` (the default)
 runs the lone one, then the pair.
 """
 
