@@ -2,9 +2,10 @@
 Numba cache, every city, run, table and the report, optionally interrupted once and restarted.
 
     python benchmarks/bench_reproduce.py [--envs urban,dense_urban,highrise] [--interrupt-after S]
+        [--reference alone|pair|both|none]
 
 Target (issue 6): `uavtl reproduce --profile quick` finishes in <= 20 minutes on this 2-core
-machine. The references, run in the same process first, are 150-episode robust trainings at
+machine. The references, run first in the same invocation, are 150-episode robust trainings at
 highrise sub6 (the quick profile's unit of work), so the ratios say how many such runs the whole
 grid costs on this machine today: one run alone (``--reference alone``; the figure of every
 earlier entry in docs/performance.md) and two side by side with one thread each, as the sweep
