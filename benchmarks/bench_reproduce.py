@@ -83,15 +83,6 @@ def reference_args(name: str, workdir: Path, episodes: int = 150) -> list[str]:
     ]
 
 
-# what a sweep worker sets for its job (uavtl_cli.reproduce.jobs.single_threaded)
-ONE_THREAD = {
-    "OMP_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "NUMBA_NUM_THREADS": "1",
-    "UAVTL_POLICY_PROCESS": "0",
-}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", default="urban,dense_urban,highrise")
@@ -126,7 +117,9 @@ def main() -> None:
     if args.reference in ("pair", "both"):
         # its own cache, filled first by a 2-episode run (city, map, simulator and agent
         # kernels), as the sweep compiles in its parent before its workers start
-        pair_env = {**env, **ONE_THREAD, "NUMBA_CACHE_DIR": str(root / "numba-pair")}
+        from uavtl_cli.reproduce.jobs import one_thread_env  # what a sweep worker sets
+
+        pair_env = {**env, **one_thread_env(), "NUMBA_CACHE_DIR": str(root / "numba-pair")}
         uavtl(*reference_args("warm", root / "pair", 2), env=pair_env)
         rcs, pair = uavtl_pair(
             [reference_args(f"ref{k}", root / "pair", args.reference_episodes) for k in (1, 2)],

@@ -334,15 +334,20 @@ def execute(job: Job, workdir: Path) -> dict:
 # -- inside a worker ------------------------------------------------------------------------
 
 
+def one_thread_env() -> dict[str, str]:
+    """The environment of a sweep job: one thread, and no policy process (every core already
+    runs a job: a policy process per run would only oversubscribe them)."""
+    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
+
+    one = {var: "1" for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")}
+    return {**one, POLICY_PROCESS_ENV: "0"}
+
+
 def single_threaded() -> None:
     """One thread per job: the sweep runs one job per core (see docs/performance.md: idle Numba
     pools of concurrent runs starve each other)."""
-    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
-
-    # every core already runs a job: a policy process per run would only oversubscribe them
-    os.environ.setdefault(POLICY_PROCESS_ENV, "0")
+    for var, value in one_thread_env().items():
+        os.environ.setdefault(var, value)
     import numba
     import torch
 
