@@ -370,3 +370,19 @@ def test_figure_6_from_a_real_run(tmp_path):
     result = write_report([work], work / "report", quiet=True)
     assert_figure(result["figures"]["fig6_radio_maps_highrise"])
     assert not any("flown at mmwave" in n for n in result["notes"])
+    # runs named by relative paths from inside runs/ still live in the work directory
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(work / "runs")
+        infos, workdirs, _ = collect_runs([Path("t"), Path("tl")])
+        assert [i.workdir for i in infos] == [work.resolve()] * 2
+        assert collect_runs([Path(".")])[1] == [work.resolve()]
+        result = write_report([Path("t"), Path("tl")], tmp_path / "rel", quiet=True)
+    assert "fig6_radio_maps_highrise" not in result["skipped"]
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    # a run outside any work directory finds its city map in the --workdir the user names
+    loose = tmp_path / "loose" / "t"
+    shutil.copytree(teacher.root, loose)
+    res = run_uavtl("report", str(loose), "--out", str(tmp_path / "loose-report"), workdir=work)
+    assert res.returncode == 0, res.stderr
+    assert "skipped fig6" not in res.stdout, res.stdout
+    assert_figure(tmp_path / "loose-report" / "figures" / "fig6_radio_maps_highrise.png")

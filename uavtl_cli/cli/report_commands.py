@@ -20,7 +20,8 @@ from uavtl_cli.cli.common import console, workdir_option
 )
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @workdir_option
-def report(paths, out_dir, quiet, workdir):
+@click.pass_context
+def report(ctx, paths, out_dir, quiet, workdir):
     """Regenerate the paper's figures and tables from run folders, without training.
 
     Each RUN_OR_FOLDER is a run folder (WORKDIR/runs/NAME), a runs/ folder or a work directory;
@@ -36,7 +37,11 @@ def report(paths, out_dir, quiet, workdir):
 
     given = list(paths) or [Path(workdir)]
     out = out_dir or default_out(given)
-    result = write_report(given, out, None if paths else Path(workdir), quiet=quiet)
+    # With run folders given, --workdir (or UAVTL_WORKDIR) set by the user is where figure 6
+    # finds city maps for runs outside a work directory; its bare default is not used then.
+    chosen = ctx.get_parameter_source("workdir") != click.core.ParameterSource.DEFAULT
+    fallback = Path(workdir) if not paths or chosen else None
+    result = write_report(given, out, fallback, quiet=quiet)
     n_tables = len(result["tables"])
     console().print(
         f"{len(result['runs'])} runs: wrote {len(result['figures'])} figures and {n_tables} "

@@ -60,8 +60,9 @@ class RunInfo:
 
     @property
     def workdir(self) -> Path | None:
-        """The work directory the run lives in (``WORKDIR/runs/NAME``), if it does."""
-        parent = self.run.root.parent
+        """The work directory the run lives in (``WORKDIR/runs/NAME``), if it does. Resolved,
+        so a run given by a relative path (``uavtl report NAME`` inside ``runs/``) counts."""
+        parent = self.run.root.resolve().parent
         return parent.parent if parent.name == "runs" else None
 
     def group_key(self) -> tuple:
@@ -117,8 +118,8 @@ def resolve_paths(paths: Iterable[Path]) -> tuple[list[Path], list[Path]]:
                     f"{path}: neither a run folder (config.yaml) nor a folder with runs"
                 )
             runs += found
-            if path.name == "runs":
-                workdirs.append(path.parent)
+            if path.resolve().name == "runs":  # resolved: ``.`` inside runs/ counts
+                workdirs.append(path.resolve().parent)
     unique: dict[Path, Path] = {}
     for r in runs:
         unique.setdefault(r.resolve(), r)
