@@ -15,6 +15,7 @@ from tests.report_fixtures import FixtureRun, make_fixture_workdir
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.transfer_metrics import compare_runs
 from uavtl_cli.report.build import default_out, write_report
+from uavtl_cli.report.claims import claim_rows, time_point_met
 from uavtl_cli.report.collect import collect_runs, default_d_th
 from uavtl_cli.report.figures import FIGURES, aggregate_curves, failure_bars, moving_average
 from uavtl_cli.report.tables import TABLES
@@ -186,6 +187,7 @@ def test_claims_follow_the_tables_they_cite(fixture):
         for r in rows_of(work, "transfer_metrics")
         if r["ablation"] == "full"
     }
+    pairs = rows_of(work, "transfer_pairs")
     envs = sorted({e for e, _ in final})
     by = {(c["claim"], c["env"]): c for c in claims}
     for env in envs:
@@ -197,15 +199,20 @@ def test_claims_follow_the_tables_they_cite(fixture):
         assert f"{rob['success_rate_mean']:.3f}" in by[("robust_success", env)]["evidence"]
         for teacher in ("robust", "dueling"):
             m = metrics[(env, teacher)]
-            ratio, gain = m.get("time_to_threshold_ratio_mean"), m["asymptotic_gain_mean"]
-            fast = (
-                ratio is not None
-                and m["time_to_threshold_ratio_n"] == m["n_seeds"]
-                and ratio >= 5
-                and gain >= -0.02
-            )
+            seeds = [p for p in pairs if (p["env"], p["teacher_algo"]) == (env, teacher)]
+            seeds = [p for p in seeds if p["ablation"] == "full"]
+            assert len(seeds) == m["n_seeds"]
+
+            def met(p):  # issue 5's bar, a TL run at the level before training meeting it
+                tl, sc = p["tl_time_to_threshold"], p["scratch_time_to_threshold"]
+                if tl is None or sc is None:
+                    return False
+                return sc > 0 and (tl == 0 or p["time_to_threshold_ratio"] >= 5)
+
+            fast = all(met(p) for p in seeds) and m["asymptotic_gain_mean"] >= -0.02
             row = by[("transfer_speed", f"{env} ({teacher} teacher)")]
             assert row["holds"] == ("yes" if fast else "no")
+            assert f"met in {sum(met(p) for p in seeds)} of {len(seeds)} seeds" in row["evidence"]
         better = (
             metrics[(env, "robust")]["tl_final_success_mean"]
             >= metrics[(env, "dueling")]["tl_final_success_mean"]
@@ -217,6 +224,51 @@ def test_claims_follow_the_tables_they_cite(fixture):
                                        "transfer_safety", "robust_teacher"].index)  # fmt: skip
     index = (work / "report" / "index.md").read_text()
     assert "## The paper's claims here" in index and "| robust_success |" in index
+
+
+def test_transfer_speed_is_judged_pair_by_pair():
+    """A TL run at the level before training meets the 1/5 bar whatever its bounded ratio
+    says; one seed short of the bar fails the claim even when the mean ratio clears it."""
+    ids = {"band": "mmwave", "algo": "robust", "teacher_algo": "robust", "ablation": "full"}
+    ids = {**ids, "d_th": 10}
+
+    def pair(env, seed, tl, sc, ratio):
+        times = {"tl_time_to_threshold": tl, "scratch_time_to_threshold": sc}
+        return {**ids, "env": env, "seed": seed, **times, "time_to_threshold_ratio": ratio}
+
+    assert time_point_met(pair("a", 0, 0, 100, 1.0)) is True  # at the level at episode 0
+    assert time_point_met(pair("a", 0, 0, 0, 1.0)) is False  # both at once: no speed-up
+    assert time_point_met(pair("a", 0, 100, 0, 0.01)) is False
+    assert time_point_met(pair("a", 0, 100, 500, 5.0)) is True
+    assert time_point_met(pair("a", 0, 200, 500, 2.5)) is False
+    assert time_point_met(pair("a", 0, None, 500, None)) is None
+    pairs = [
+        pair("urban", 0, 0, 100, 1.0),
+        pair("urban", 1, 0, 200, 2.0),
+        pair("highrise", 0, 100, 1500, 15.0),
+        pair("highrise", 1, 300, 600, 2.0),
+    ]
+    summary = [
+        {
+            **ids,
+            "env": env,
+            "n_seeds": 2,
+            "asymptotic_gain_mean": 0.0,
+            "asymptotic_gain_sd": 0.0,
+            "asymptotic_gain_n": 2,
+            "time_to_threshold_ratio_mean": mean,
+            "time_to_threshold_ratio_sd": 0.0,
+            "time_to_threshold_ratio_n": 2,
+        }  # fmt: skip
+        for env, mean in (("urban", 1.5), ("highrise", 8.5))
+    ]
+    rows = claim_rows([], summary, lambda env: 10, pairs)
+    speed = {r["env"]: r for r in rows if r["claim"] == "transfer_speed"}
+    urban, highrise = speed["urban (robust teacher)"], speed["highrise (robust teacher)"]
+    assert urban["holds"] == "yes"
+    assert "met in 2 of 2 seeds (2 at the level before training)" in urban["evidence"]
+    assert highrise["holds"] == "no"
+    assert "met in 1 of 2 seeds" in highrise["evidence"]
 
 
 def test_failure_bars_average_finished_teachers_over_seeds(fixture):

@@ -117,8 +117,8 @@ def _final_table(runs: list[RunInfo], tab_dir: Path) -> dict:
 def _claims_table(runs: list[RunInfo], transfer: tuple | str, tab_dir: Path, d_th_of) -> dict:
     from uavtl_cli.report.claims import CLAIM_COLUMNS, claim_rows
 
-    summary = [] if isinstance(transfer, str) else transfer[1]
-    rows = claim_rows(T.final_success_rows(runs), summary, d_th_of)
+    pairs, summary = ([], []) if isinstance(transfer, str) else transfer
+    rows = claim_rows(T.final_success_rows(runs), summary, d_th_of, pairs)
     if not rows:
         return {"claims": "no pair of robust and dueling teachers and no transfer run"}
     caption = "The paper's claims: the evidence and whether each holds here"

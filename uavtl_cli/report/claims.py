@@ -51,10 +51,34 @@ def _less(a: float | None, b: float | None) -> bool | None:
     return None if a is None or b is None else a < b
 
 
+def time_point_met(pair: dict) -> bool | None:
+    """Issue 5's time point for one (transfer, scratch) pair: TL reaches the level in at most
+    1/5 of scratch's episodes. A TL run already at the level before any training meets it
+    whenever scratch is not (docs/transfer-metrics.md): its ratio is then only a lower bound,
+    set by the evaluation grid. None when either run never reaches the level."""
+    tl, sc = pair.get("tl_time_to_threshold"), pair.get("scratch_time_to_threshold")
+    if tl is None or sc is None:
+        return None
+    if tl == 0:
+        return sc > 0
+    ratio = pair.get("time_to_threshold_ratio")
+    return sc > 0 and ratio is not None and ratio >= TIME_RATIO_BAR
+
+
+def _same_group(pair: dict, summary_row: dict) -> bool:
+    keys = ("env", "band", "algo", "teacher_algo", "ablation", "d_th")
+    return all(pair.get(k) == summary_row.get(k) for k in keys)
+
+
 def claim_rows(
-    final_rows: list[dict], transfer_summary: list[dict], d_th_of: Callable[[str], int]
+    final_rows: list[dict],
+    transfer_summary: list[dict],
+    d_th_of: Callable[[str], int],
+    transfer_pairs: list[dict] = (),
 ) -> list[dict]:
-    """One row per (claim, env) that the runs can speak to."""
+    """One row per (claim, env) that the runs can speak to. The transfer-speed verdict is
+    taken pair by pair (``transfer_pairs``, one row per seed): a mean of ratios that are
+    partly bounds would not say whether each seed met the bar."""
     rows: list[dict] = []
 
     def add(claim: str, env: str, seeds: str, evidence: str, ok: bool | None) -> None:
@@ -99,18 +123,22 @@ def claim_rows(
     ]
     for r in sorted(full, key=lambda r: (r["env"], str(r.get("teacher_algo")))):
         env, teacher, n = r["env"], r.get("teacher_algo"), r.get("n_seeds")
-        ratio, gain = r.get("time_to_threshold_ratio_mean"), r.get("asymptotic_gain_mean")
-        reached = r.get("time_to_threshold_ratio_n", 0)
+        gain = r.get("asymptotic_gain_mean")
+        pairs = [p for p in transfer_pairs if _same_group(p, r)]
+        met = [time_point_met(p) for p in pairs]
+        at_start = sum(p.get("tl_time_to_threshold") == 0 for p in pairs)
+        reached = sum(m is not None for m in met)
         ok = None
-        if gain is not None:
-            ok = ratio is not None and reached == n and ratio >= TIME_RATIO_BAR
-            ok = ok and gain >= -ASYMPTOTE_SLACK
+        if gain is not None and pairs:
+            ok = all(met) and len(pairs) == n and gain >= -ASYMPTOTE_SLACK
         add(
             "transfer_speed",
             f"{env} ({teacher} teacher)",
             str(n),
-            f"time ratio {_pm(r, 'time_to_threshold_ratio', '{:.2f}')}"
-            + (f" ({reached} of {n} seeds reached)" if reached != n else "")
+            f"time point met in {sum(bool(m) for m in met)} of {len(pairs)} seeds"
+            + (f" ({at_start} at the level before training)" if at_start else "")
+            + (f" ({reached} of {len(pairs)} reached the level)" if reached != len(pairs) else "")
+            + f", time ratio {_pm(r, 'time_to_threshold_ratio', '{:.2f}')}"
             + f", asymptotic gain {_pm(r, 'asymptotic_gain', '{:+.3f}')}",
             ok,
         )
@@ -141,4 +169,4 @@ def claim_rows(
     return sorted(rows, key=lambda r: order.index(r["claim"]))  # stable: cities stay sorted
 
 
-__all__ = ["CLAIMS", "CLAIM_COLUMNS", "claim_rows"]
+__all__ = ["CLAIMS", "CLAIM_COLUMNS", "claim_rows", "time_point_met"]
