@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from uavtl_cli.report.collect import FULL
+from uavtl_cli.report.tables import TRANSFER_GROUP_IDS
 
 TIME_RATIO_BAR = 5.0  # issue 5: the transferred learner needs <= 1/5 of scratch's episodes
 ASYMPTOTE_SLACK = 0.02  # issue 5: final transferred success >= scratch final - 0.02
@@ -66,8 +67,7 @@ def time_point_met(pair: dict) -> bool | None:
 
 
 def _same_group(pair: dict, summary_row: dict) -> bool:
-    keys = ("env", "band", "algo", "teacher_algo", "ablation", "d_th")
-    return all(pair.get(k) == summary_row.get(k) for k in keys)
+    return all(pair.get(k) == summary_row.get(k) for k in TRANSFER_GROUP_IDS)
 
 
 def claim_rows(

@@ -258,10 +258,10 @@ def transfer_rows(
     ]
     buckets: dict[tuple, list[dict]] = defaultdict(list)
     for p in pairs:
-        buckets[tuple(p[k] for k in _GROUP_IDS)].append(p)
+        buckets[tuple(p[k] for k in TRANSFER_GROUP_IDS)].append(p)
     summary = []
     for key, group in sorted(buckets.items(), key=lambda kv: sort_key(kv[0])):
-        row = dict(zip(_GROUP_IDS, key, strict=True))
+        row = dict(zip(TRANSFER_GROUP_IDS, key, strict=True))
         row["n_seeds"] = len(group)
         row["runs"] = [p["run"] for p in group]
         for k in metric_keys:
@@ -270,8 +270,9 @@ def transfer_rows(
     return pairs, summary
 
 
-_GROUP_IDS = ("env", "band", "algo", "teacher_algo", "ablation", "d_th")
-_PAIR_IDS = (*_GROUP_IDS, "seed", "run", "scratch_run")
+# what makes transfer pairs one row over seeds (the claims judge each group pair by pair)
+TRANSFER_GROUP_IDS = ("env", "band", "algo", "teacher_algo", "ablation", "d_th")
+_PAIR_IDS = (*TRANSFER_GROUP_IDS, "seed", "run", "scratch_run")
 
 
 # The metrics of compare_runs shown in the Markdown and LaTeX tables (JSON and CSV keep all).
