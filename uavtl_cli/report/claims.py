@@ -8,7 +8,7 @@ verdict and the evidence in step. The bars are the issues' (transfer: time-to-th
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from uavtl_cli.report.collect import FULL
 from uavtl_cli.report.tables import TRANSFER_GROUP_IDS
@@ -74,7 +74,7 @@ def claim_rows(
     final_rows: list[dict],
     transfer_summary: list[dict],
     d_th_of: Callable[[str], int],
-    transfer_pairs: list[dict] = (),
+    transfer_pairs: Sequence[dict] = (),
 ) -> list[dict]:
     """One row per (claim, env) that the runs can speak to. The transfer-speed verdict is
     taken pair by pair (``transfer_pairs``, one row per seed): a mean of ratios that are
