@@ -229,8 +229,8 @@ def test_claims_follow_the_tables_they_cite(fixture):
 def test_transfer_speed_is_judged_pair_by_pair():
     """A TL run at the level before training meets the 1/5 bar whatever its bounded ratio
     says; one seed short of the bar fails the claim even when the mean ratio clears it."""
-    ids = {"band": "mmwave", "algo": "robust", "teacher_algo": "robust", "ablation": "full"}
-    ids = {**ids, "d_th": 10}
+    ids = {"band": "mmwave", "algo": "robust", "teacher_algo": "robust"}
+    ids = {**ids, "ablation": "full", "d_th": 10}
 
     def pair(env, seed, tl, sc, ratio):
         times = {"tl_time_to_threshold": tl, "scratch_time_to_threshold": sc}
@@ -259,7 +259,7 @@ def test_transfer_speed_is_judged_pair_by_pair():
             "time_to_threshold_ratio_mean": mean,
             "time_to_threshold_ratio_sd": 0.0,
             "time_to_threshold_ratio_n": 2,
-        }  # fmt: skip
+        }
         for env, mean in (("urban", 1.5), ("highrise", 8.5))
     ]
     rows = claim_rows([], summary, lambda env: 10, pairs)
