@@ -18,7 +18,7 @@ from uavtl_cli.report.build import default_out, write_report
 from uavtl_cli.report.claims import claim_rows, time_point_met
 from uavtl_cli.report.collect import collect_runs, default_d_th
 from uavtl_cli.report.figures import FIGURES, aggregate_curves, failure_bars, moving_average
-from uavtl_cli.report.tables import TABLES
+from uavtl_cli.report.tables import TABLES, cell, latex, transfer_columns, transfer_rows
 from uavtl_cli.training.runs import RunDir
 
 FIXTURE_FIGURES = [n for n in FIGURES if n != "fig6_radio_maps_highrise"]
@@ -148,6 +148,57 @@ def test_transfer_tables_pair_runs_and_match_compare_runs(fixture):
     ratios = [p["transfer_ratio"] for p in mine]
     assert row["transfer_ratio_mean"] == pytest.approx(np.mean(ratios), abs=1e-12)
     assert row["transfer_ratio_sd"] == pytest.approx(sd(ratios), abs=1e-12)
+
+
+def test_bounded_time_ratios_are_marked(fixture):
+    """A ratio whose TL run was at the level before training is a lower bound: the pair's cell
+    says ">=", a group whose seeds are all such bounds says it in front, a mixed group says how
+    many of its values are bounds, and the claims' evidence carries the same mark."""
+    work, _, _ = fixture
+    infos, _, _ = collect_runs([work])
+
+    def compare(tl, scratch, threshold):  # the real row, with TL at the level at once on seed 0
+        row = compare_runs(tl, scratch, threshold)
+        if tl.name.endswith("-s0") and tl.name.startswith("urban-"):
+            row.update(tl_time_to_threshold=0, scratch_time_to_threshold=100)
+            row.update(time_to_threshold_ratio=2.0, time_to_threshold_ratio_bound=">=")
+        else:  # every other pair a plain ratio
+            row.update(tl_time_to_threshold=100, scratch_time_to_threshold=300)
+            row.update(time_to_threshold_ratio=3.0, time_to_threshold_ratio_bound=None)
+        return row
+
+    pairs, summary = transfer_rows(infos, [], compare=compare)
+    column = [
+        c for c in transfer_columns(pairs, per_seed=True) if c[0] == "time_to_threshold_ratio"
+    ]
+    for p in pairs:
+        text = cell(p, *column[0][::2])
+        bounded = p["run"].startswith("urban-") and p["run"].endswith("-s0")
+        assert text.startswith(">= ") == bounded, (p["run"], text)
+    by = {(r["env"], r["algo"], r["ablation"]): r for r in summary}
+    mixed = by[("urban", "dueling", "full")]  # seed 0 bounded, seed 1 not
+    assert mixed["time_to_threshold_ratio_bounds"] == 1
+    assert mixed["time_to_threshold_ratio_bound"] == ">="
+    assert cell(mixed, "time_to_threshold_ratio*", "{:.2f}").endswith("(1 of 2 bounds)")
+    plain = by[("highrise", "dueling", "full")]
+    assert plain["time_to_threshold_ratio_bounds"] == 0
+    assert "bound" not in cell(plain, "time_to_threshold_ratio*", "{:.2f}")
+    assert not cell(plain, "time_to_threshold_ratio*", "{:.2f}").startswith(">=")
+    # every seed bounded (one seed's group): the mark in front, in the tables and the claims
+    only = [p for p in pairs if p["run"] == "urban-dueling-tl-s0"]
+    _, single = transfer_rows(
+        [i for i in infos if i.name in ("urban-dueling-tl-s0", "urban-dueling-mm-s0")],
+        [],
+        compare=compare,
+    )
+    assert len(only) == 1 and single[0]["time_to_threshold_ratio_bounds"] == 1
+    assert cell(single[0], "time_to_threshold_ratio*", "{:.2f}") == ">= 2.00"
+    tex = latex(single, transfer_columns(single, per_seed=False), "caption")
+    assert r"$\geq$ 2.00" in tex and ">=" not in tex  # LaTeX's text mode has no >
+    speed = [
+        r for r in claim_rows([], single, lambda env: 10, only) if r["claim"] == "transfer_speed"
+    ]
+    assert "time ratio >= 2.00" in speed[0]["evidence"]
 
 
 def test_ablation_table_compares_with_full_runs_of_the_same_seed(fixture):

@@ -16,6 +16,7 @@ from uavtl_cli.evaluation.transfer_metrics import (
     area_under_curve,
     compare_lines,
     compare_runs,
+    ratio_bound,
     read_eval_curve,
     time_to_threshold,
 )
@@ -115,6 +116,7 @@ def test_every_metric_by_hand(pair):
     assert row["tl_time_to_threshold"] == 200
     assert row["scratch_time_to_threshold"] == 300
     assert row["time_to_threshold_ratio"] == pytest.approx(1.5)
+    assert row["time_to_threshold_ratio_bound"] is None
     # areas: TL (50 + 70 + 85) / 300, scratch (15 + 35 + 61) / 300
     assert row["tl_area"] == pytest.approx(205 / 300)
     assert row["scratch_area"] == pytest.approx(111 / 300)
@@ -158,6 +160,7 @@ def test_tl_reaches_threshold_at_episode_zero(tmp_path):
     row = compare_runs(tl, scratch)
     assert row["tl_time_to_threshold"] == 0 and row["scratch_time_to_threshold"] == 100
     assert row["time_to_threshold_ratio"] == pytest.approx(2.0)
+    assert row["time_to_threshold_ratio_bound"] == ">="  # a lower bound, in the JSON too
     ttt = next(c for c in compare_lines(row) if c[0].startswith("episodes to"))
     assert ttt[3] == "ratio >= 2.00"
     assert ttt[0].startswith("episodes to success >= 0.720")
@@ -169,6 +172,14 @@ def test_both_reach_at_episode_zero_gives_ratio_one(tmp_path):
     row = compare_runs(tl, scratch)
     assert row["tl_time_to_threshold"] == row["scratch_time_to_threshold"] == 0
     assert row["time_to_threshold_ratio"] == pytest.approx(1.0)
+    assert row["time_to_threshold_ratio_bound"] is None  # both at once: the intervals' ratio
+
+
+def test_ratio_bound_says_which_side_started_at_the_level():
+    assert ratio_bound(0, 100) == ">="  # only TL at the level before training
+    assert ratio_bound(100, 0) == "<="  # only scratch
+    assert ratio_bound(0, 0) is None and ratio_bound(100, 300) is None
+    assert ratio_bound(None, 0) is None and ratio_bound(0, None) is None  # no ratio at all
 
 
 def test_curve_helpers():

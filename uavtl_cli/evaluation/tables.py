@@ -66,6 +66,8 @@ def _latex_escape(text: str) -> str:
         ("%", r"\%"),
         ("&", r"\&"),
         ("#", r"\#"),
+        (">=", r"$\geq$"),  # text-mode < and > are other glyphs in LaTeX's default encoding
+        ("<=", r"$\leq$"),
     ):
         text = text.replace(a, b)
     return text

@@ -133,6 +133,15 @@ def time_to_threshold_ratio(
     return (scratch_time or scratch_interval) / (tl_time or tl_interval)
 
 
+def ratio_bound(tl_time: int | None, scratch_time: int | None) -> str | None:
+    """What ``time_to_threshold_ratio`` is when a run was at the level at its first evaluation
+    (its time 0 counted as one interval): ">=" (a lower bound) when only TL was, "<=" when only
+    scratch was; None when the ratio is a plain one (or there is none)."""
+    if tl_time is None or scratch_time is None or (tl_time == 0) == (scratch_time == 0):
+        return None
+    return ">=" if tl_time == 0 else "<="
+
+
 def area_under_curve(episodes: np.ndarray, success: np.ndarray) -> float:
     """Trapezoid area over the evaluated episodes / their span: the mean success in training."""
     x = np.asarray(episodes, dtype=float)
@@ -258,6 +267,7 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
         "time_to_threshold_ratio": time_to_threshold_ratio(
             tl_t, sc_t, first_interval(tl_ep), first_interval(sc_ep)
         ),
+        "time_to_threshold_ratio_bound": ratio_bound(tl_t, sc_t),
         "tl_area": tl_area,
         "scratch_area": sc_area,
         "transfer_ratio": _ratio(tl_area, sc_area),
@@ -283,9 +293,8 @@ def _ttt_ratio(row: dict) -> str:
     ratio = row["time_to_threshold_ratio"]
     if ratio is None:
         return "-"
-    tl0, sc0 = row["tl_time_to_threshold"] == 0, row["scratch_time_to_threshold"] == 0
-    bound = ">= " if tl0 and not sc0 else ("<= " if sc0 and not tl0 else "")
-    return f"ratio {bound}{ratio:.2f}"
+    bound = ratio_bound(row["tl_time_to_threshold"], row["scratch_time_to_threshold"])
+    return f"ratio {bound + ' ' if bound else ''}{ratio:.2f}"
 
 
 def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
@@ -364,9 +373,7 @@ def markdown_compare_table(row: dict) -> str:
 
 def latex_compare_table(row: dict) -> str:
     def tex(cells) -> str:
-        return " & ".join(
-            _latex_escape(c).replace(">=", "$\\geq$").replace("<=", "$\\leq$") for c in cells
-        )
+        return " & ".join(_latex_escape(c) for c in cells)
 
     body = "\n".join(tex(cells) + r" \\" for cells in compare_lines(row))
     return (

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from uavtl_cli.report.collect import FULL
-from uavtl_cli.report.tables import TRANSFER_GROUP_IDS
+from uavtl_cli.report.tables import TRANSFER_GROUP_IDS, with_bound
 
 TIME_RATIO_BAR = 5.0  # issue 5: the transferred learner needs <= 1/5 of scratch's episodes
 ASYMPTOTE_SLACK = 0.02  # issue 5: final transferred success >= scratch final - 0.02
@@ -41,7 +41,9 @@ def _pm(row: dict, key: str, fmt: str = "{:.3f}") -> str:
     if mean is None:
         return "-"
     text = fmt.format(mean)
-    return text + (f" ± {fmt.format(sd)}" if sd is not None and n and n >= 2 else "")
+    return with_bound(
+        row, key, text + (f" ± {fmt.format(sd)}" if sd is not None and n and n >= 2 else "")
+    )
 
 
 def _verdict(ok: bool | None) -> str:

@@ -73,9 +73,11 @@ def _fmt(value, fmt: str) -> str:
 
 
 def cell(row: dict, key: str, fmt: str) -> str:
-    """A cell as text: ``mean ± SD`` for a ``KEY*`` column (the mean alone for one seed)."""
+    """A cell as text: ``mean ± SD`` for a ``KEY*`` column (the mean alone for one seed), marked
+    where the value is only a bound (``with_bound``)."""
     if not key.endswith("*"):
-        return _fmt(row.get(key), fmt)
+        value = row.get(key)
+        return with_bound(row, key, _fmt(value, fmt)) if value is not None else "-"
     base = key[:-1]
     mean, sd = row.get(f"{base}_mean"), row.get(f"{base}_sd")
     if mean is None:
@@ -84,10 +86,34 @@ def cell(row: dict, key: str, fmt: str) -> str:
     text = _fmt(mean, fmt)
     if sd is not None and n is not None and n >= 2:
         text += f" ± {_fmt(sd, fmt.replace('+', ''))}"
+    text = with_bound(row, base, text)
     total = row.get("n_seeds")
     if total is not None and n is not None and n < total:
         text += f" ({n} of {total})"  # the seeds where the value exists (e.g. a time reached)
     return text
+
+
+def with_bound(row: dict, key: str, text: str) -> str:
+    """``text`` (the value of ``key`` in ``row``) marked as a bound where it is one: a pair's
+    ``KEY_bound`` (">=" or "<=", e.g. a time ratio whose TL run was at the level before any
+    training) goes in front; over seeds, ``KEY_bounds`` (how many of the seeds' values are
+    bounds) puts the common kind in front when every value is one, else says how many are."""
+    bound = row.get(f"{key}_bound")
+    count = row.get(f"{key}_bounds")
+    n = row.get(f"{key}_n", row.get("n_seeds"))
+    if count is None:  # a single pair
+        return f"{bound} {text}" if bound else text
+    if count and bound and count == n:
+        return f"{bound} {text}"
+    return f"{text} ({count} of {n} bounds)" if count else text
+
+
+def _add_bounds(row: dict, key: str, group: list[dict]) -> None:
+    """``KEY_bound`` and ``KEY_bounds`` of a row over seeds from its pairs' ``KEY_bound``."""
+    kinds = [p.get(f"{key}_bound") for p in group if _is_number(p.get(key))]
+    marked = [k for k in kinds if k]
+    row[f"{key}_bounds"] = len(marked)
+    row[f"{key}_bound"] = marked[0] if marked and len(set(marked)) == 1 else None
 
 
 def markdown(rows: list[dict], columns: list[Column]) -> str:
@@ -266,6 +292,8 @@ def transfer_rows(
         row["runs"] = [p["run"] for p in group]
         for k in metric_keys:
             _add_stats(row, k, [float(p[k]) if _is_number(p.get(k)) else None for p in group])
+            if any(f"{k}_bound" in p for p in group):
+                _add_bounds(row, k, group)
         summary.append(row)
     return pairs, summary
 
