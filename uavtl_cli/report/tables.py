@@ -76,8 +76,8 @@ def cell(row: dict, key: str, fmt: str) -> str:
     """A cell as text: ``mean ± SD`` for a ``KEY*`` column (the mean alone for one seed), marked
     where the value is only a bound (``with_bound``)."""
     if not key.endswith("*"):
-        value = row.get(key)
-        return with_bound(row, key, _fmt(value, fmt)) if value is not None else "-"
+        text = _fmt(row.get(key), fmt)
+        return text if text == "-" else with_bound(row, key, text)
     base = key[:-1]
     mean, sd = row.get(f"{base}_mean"), row.get(f"{base}_sd")
     if mean is None:
