@@ -7,6 +7,8 @@ import json
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -244,6 +246,43 @@ def test_two_workers_run_side_by_side_and_ctrl_c_stops_cleanly(tmp_path):
     assert resumed.ok
     states = [s for job_id, s, _ in _calls(tmp_path) if job_id.startswith(("train", "transfer"))]
     assert states.count("resume") == 2  # the two interrupted runs had written a checkpoint
+
+
+WORKER_COMPILES = """
+from uavtl_cli.reproduce.jobs import single_threaded
+single_threaded()  # what a sweep worker does first
+import numba
+import numpy as np
+
+@numba.njit(parallel=True, cache=True)
+def total(x):
+    s = 0.0
+    for i in numba.prange(x.shape[0]):
+        s += x[i]
+    return s
+
+print(numba.config.NUMBA_NUM_THREADS, total(np.ones(8)))
+"""
+
+
+def test_a_worker_compiles_with_a_cold_cache_and_no_thread_variable(tmp_path):
+    """A fresh worker whose environment does not set NUMBA_NUM_THREADS (a user's shell) and whose
+    compile cache is empty (a fresh machine) compiles a parallel kernel. Until 2026-12-24
+    single_threaded imported Numba (through the agent module) before it set the variable, so
+    every compile in a worker failed and a cold `uavtl reproduce` failed all its runs."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(Path.cwd()), env.get("PYTHONPATH")]))
+    (tmp_path / "kernel.py").write_text(WORKER_COMPILES)
+    out = subprocess.run(
+        [sys.executable, str(tmp_path / "kernel.py")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr.strip().splitlines()[-1:]
+    assert out.stdout.split() == ["1", "8.0"]
 
 
 def test_ray_backend_in_local_mode(tmp_path):

@@ -57,14 +57,13 @@ from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
 from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 from uavtl_cli.agents.trace_cut import find_cost_cuts
+from uavtl_cli.config.training import POLICY_PROCESS_ENV
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.policies.yardsticks import greedy_actions
 
 # "auto" gives the policy step its own process only for runs long enough to repay its start
 # (a few seconds to spawn it and import torch) and where a second core exists.
 POLICY_PROCESS_MIN_EPISODES = 1000
-# "0" or "1" in the environment overrides auto (a sweep that runs one job per core sets "0")
-POLICY_PROCESS_ENV = "UAVTL_POLICY_PROCESS"
 
 
 @dataclass

@@ -13,6 +13,11 @@ from uavtl_cli.config.scenario import merge_validated
 from uavtl_cli.config.schema import Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
 
+# "0" or "1" in the environment overrides ``policy_process: null`` (auto); a sweep that runs one
+# job per core sets "0". Defined here, in a module that imports neither torch nor Numba, so a
+# sweep worker can name it before Numba reads its thread count (reproduce.jobs.single_threaded).
+POLICY_PROCESS_ENV = "UAVTL_POLICY_PROCESS"
+
 TRAIN_SCHEMA: Schema = {
     "algo": Field(
         "str", "robust", "robust (Lyapunov) or dueling (benchmark)", choices=("robust", "dueling")

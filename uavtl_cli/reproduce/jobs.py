@@ -336,8 +336,9 @@ def execute(job: Job, workdir: Path) -> dict:
 
 def one_thread_env() -> dict[str, str]:
     """The environment of a sweep job: one thread, and no policy process (every core already
-    runs a job: a policy process per run would only oversubscribe them)."""
-    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
+    runs a job: a policy process per run would only oversubscribe them). Imports neither torch
+    nor Numba, so that the variables can be set before either reads them."""
+    from uavtl_cli.config.training import POLICY_PROCESS_ENV
 
     one = {var: "1" for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")}
     return {**one, POLICY_PROCESS_ENV: "0"}
@@ -345,7 +346,13 @@ def one_thread_env() -> dict[str, str]:
 
 def single_threaded() -> None:
     """One thread per job: the sweep runs one job per core (see docs/performance.md: idle Numba
-    pools of concurrent runs starve each other)."""
+    pools of concurrent runs starve each other).
+
+    The variables go into the environment before Numba is imported: Numba reads
+    NUMBA_NUM_THREADS at import and again at every compile, and a compile that finds a value
+    other than the one its pool was launched with fails ("Cannot set NUMBA_NUM_THREADS to a
+    different value once the threads have been launched"), which failed every job of a sweep
+    with a cold compile cache."""
     for var, value in one_thread_env().items():
         os.environ.setdefault(var, value)
     import numba
