@@ -12,7 +12,7 @@ import signal
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.reproduce.jobs import KINDS, Executor, Job, Outcome, run_job
+from uavtl_cli.reproduce.jobs import KINDS, Executor, Job, Outcome, one_thread_env, run_job
 
 
 def machine_cores() -> int:
@@ -196,7 +196,7 @@ class RayBackend:
         if warm and not self.address:
             warm_kernels(warm, workdir)
         if not ray.is_initialized():
-            threads = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+            threads = one_thread_env()  # set before the worker imports Numba or torch
             kwargs: dict = {
                 "include_dashboard": False,
                 "log_to_driver": False,
