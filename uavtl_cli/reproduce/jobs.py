@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uavtl_cli.config.training import POLICY_PROCESS_ENV  # imports neither torch nor Numba
 from uavtl_cli.errors import BadInputError, UavtlError
 
 KINDS = ("city", "train", "transfer", "eval", "report")
@@ -338,8 +339,6 @@ def one_thread_env() -> dict[str, str]:
     """The environment of a sweep job: one thread, and no policy process (every core already
     runs a job: a policy process per run would only oversubscribe them). Imports neither torch
     nor Numba, so that the variables can be set before either reads them."""
-    from uavtl_cli.config.training import POLICY_PROCESS_ENV
-
     one = {var: "1" for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")}
     return {**one, POLICY_PROCESS_ENV: "0"}
 
