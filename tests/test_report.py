@@ -489,3 +489,17 @@ def test_figure_6_from_a_real_run(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "skipped fig6" not in res.stdout, res.stdout
     assert_figure(tmp_path / "loose-report" / "figures" / "fig6_radio_maps_highrise.png")
+
+
+def test_limited_advice_is_its_own_variant_in_reports():
+    """A run advised for its first N episodes only is not summed with the full transfer."""
+    from uavtl_cli.report.collect import FULL, _ablation_label
+
+    on = {"weights": True, "advice": True, "prefill": True, "advice_episodes": None}
+    assert _ablation_label(on) == FULL
+    assert _ablation_label({"weights": True}) == FULL  # runs made before the key existed
+    assert _ablation_label({**on, "advice_episodes": 200}) == "advice 200"
+    assert _ablation_label({**on, "prefill": False, "advice_episodes": 50}) == (
+        "no prefill, advice 50"
+    )
+    assert _ablation_label({**on, "advice": False, "advice_episodes": 50}) == "no advice"

@@ -212,6 +212,32 @@ def test_ablation_switches(tmp_path):
     assert with_weights.agent.epsilon() == pytest.approx(SMALL.get("epsilon_end", 0.05))
 
 
+@pytest.mark.parametrize("algo", ["robust", "dueling"])
+def test_advice_stops_after_advice_episodes(tmp_path, algo):
+    """With advice_episodes = 2 the first two episodes are those of the advised run, to the
+    digit, and from episode 2 on the teacher never acts, even where the state is unknown."""
+    sub6, _ = two_band_world()
+    teacher = _agent(algo, sub6, seed=3)
+    rows = {}
+    for until in (None, 2):
+        topts = {"prefill": False, "advice_episodes": until}  # step 0 is always unknown
+        trainer = _advised(tmp_path / str(until), algo, teacher, topts, cls=SpyTrainer)
+        trainer.train(stop_after=5)
+        with trainer.run.episodes_csv.open() as f:
+            rows[until] = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+        log = trainer.log
+    limited, advised = rows[2], rows[None]
+    assert limited[:2] == advised[:2]
+    assert float(limited[0]["teacher_share"]) > 0  # the teacher took at least step 0
+    assert all(float(r["teacher_share"]) == 0.0 for r in limited[2:])
+    assert any(float(r["teacher_share"]) > 0 for r in advised[2:])  # it would have acted
+    steps_first_two = sum(int(r["steps"]) for r in limited[:2])
+    after = log[steps_first_two:]
+    assert any(not known for known, _, _, _ in after)  # unknown states, and yet
+    assert not any(by for _, by, _, _ in after)  # the learner acted in every one
+    assert all(added == 0 for _, _, _, added in after)  # and the memory no longer grows
+
+
 def test_learner_only_stores_its_own_decisions(tmp_path):
     sub6, _ = two_band_world()
     teacher = _agent("dueling", sub6, seed=3)
@@ -365,6 +391,7 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
         (("--teacher", "dueling-sub6", "--policy-temperature", "8"), "robust teacher"),
         (("--teacher", "robust-sub6", "--policy-temperature", "8", "--no-weights"), "weight"),
         (("--teacher", "robust-sub6", "--policy-temperature", "0"), "policy-temperature"),
+        (("--teacher", "robust-sub6", "--no-advice", "--advice-episodes", "5"), "--no-advice"),
     ],
 )
 def test_transfer_bad_input(teacher_workdir, args, fragment):

@@ -55,6 +55,14 @@ from uavtl_cli.transfer.defaults import (
 @click.option("--no-advice", is_flag=True, help="Ablation: the teacher never acts.")
 @click.option("--no-prefill", is_flag=True, help="Ablation: the memory starts empty.")
 @click.option(
+    "--advice-episodes",
+    type=click.IntRange(min=1),
+    default=None,
+    metavar="N",
+    help="The teacher advises in the first N episodes only; the learner acts everywhere after "
+    "[default: throughout, as the paper] (docs/transfer.md).",
+)
+@click.option(
     "--learner-only",
     is_flag=True,
     help="Only the learner's own decisions start replay transitions.",
@@ -120,6 +128,7 @@ def transfer(
     no_weights,
     no_advice,
     no_prefill,
+    advice_episodes,
     learner_only,
     learner_epsilon,
     policy_temperature,
@@ -177,6 +186,8 @@ def transfer(
     else:
         if teacher is None:
             raise BadInputError("--teacher RUN is required (a sub6 run of `uavtl train`)")
+        if no_advice and advice_episodes is not None:
+            raise BadInputError("--advice-episodes limits the advice that --no-advice turns off")
         teacher_run = find_run(workdir, teacher)
         scenario_cfg = (
             load_scenario(None if scenario_file else env, scenario_file)
@@ -188,6 +199,7 @@ def transfer(
             "theta_m": theta_m,
             "weights": not no_weights,
             "advice": not no_advice,
+            "advice_episodes": advice_episodes,
             "prefill": not no_prefill,
             "prefill_episodes": prefill_episodes,
             "teacher_transitions": not learner_only,

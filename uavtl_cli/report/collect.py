@@ -149,8 +149,13 @@ def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
 
 
 def _ablation_label(transfer: dict) -> str:
-    off = [opt for opt in TRANSFER_OPTIONS if transfer.get(opt, True) is False]
-    return FULL if not off else ", ".join(f"no {opt}" for opt in off)
+    """ "full", or what the run switched off; advice limited to the first N episodes is its own
+    variant ("advice N"), so such runs are never summed with the paper's full transfer."""
+    off = [f"no {opt}" for opt in TRANSFER_OPTIONS if transfer.get(opt, True) is False]
+    until = transfer.get("advice_episodes")
+    if until is not None and transfer.get("advice", True) is not False:
+        off.append(f"advice {until}")
+    return FULL if not off else ", ".join(off)
 
 
 def read_run(path: Path) -> RunInfo:

@@ -5,7 +5,9 @@ as it was trained) and the state joins the known-space memory C; in a known stat
 acts (its own exploration) and trains. Every transition enters the learner's replay unless
 ``teacher_transitions`` is off, in which case only the learner's own decisions start one. C is
 prefilled with the states of N teacher episodes in the teacher's own domain (sub6), so the
-learner acts from the start wherever the teacher has flown.
+learner acts from the start wherever the teacher has flown. With ``advice_episodes`` set, the
+teacher advises in the first that many episodes only and the learner acts everywhere after
+(an option beyond the paper, which advises throughout; docs/transfer.md).
 """
 
 from __future__ import annotations
@@ -76,8 +78,13 @@ class AdvisedTrainer(Trainer):
                 self.memory.add(pos)
             self.prefilled = len(states)
 
+    def advising(self) -> bool:
+        """Whether the teacher may act in this episode (``agent.episode``: episodes done)."""
+        until = self.topts.get("advice_episodes")
+        return bool(self.topts["advice"]) and (until is None or self.agent.episode < until)
+
     def choose_action(self, obs: np.ndarray, step: int) -> tuple[int, bool]:
-        if not self.topts["advice"]:
+        if not self.advising():
             return self.agent.explore(obs, step), False
         pos = obs[:2].astype(np.float64) * self.world.area_m  # (a clock may follow)
         if self.memory.is_known(pos):

@@ -10,6 +10,7 @@ DEFAULT_TRANSFER = {
     "theta_m": 20.0,
     "weights": True,
     "advice": True,
+    "advice_episodes": None,  # teacher advice in the first N episodes only; None: throughout
     "prefill": True,
     "prefill_episodes": 250,
     "memory_capacity": 200_000,
