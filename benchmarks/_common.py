@@ -73,6 +73,25 @@ def runs_parser(doc: str):
     return ap
 
 
+def episode_log(workdir, name: str):
+    """Run ``name``'s ``metrics/episodes.csv`` as {column: float array}, in episode order."""
+    import csv
+
+    import numpy as np
+
+    from uavtl_cli.errors import BadInputError
+    from uavtl_cli.training.load import find_run
+
+    run = find_run(workdir, name)
+    if not run.episodes_csv.is_file():
+        raise BadInputError(f"run {name!r} has no {run.episodes_csv.name}")
+    with open(run.episodes_csv, newline="") as f:
+        rows = sorted(csv.DictReader(f), key=lambda r: int(r["episode"]))
+    if not rows:
+        raise BadInputError(f"run {name!r} has logged no episode yet")
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
 @contextmanager
 def one_line_errors():
     """The CLI's handling of bad input (a missing run, a damaged checkpoint) for a benchmark:

@@ -18,7 +18,6 @@ and their ratio. Nothing is rolled out; it reads the run folders only.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
@@ -27,20 +26,12 @@ import numpy as np
 from uavtl_cli.evaluation.transfer_metrics import time_to_threshold
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import one_line_errors  # noqa: E402
+from _common import episode_log, one_line_errors  # noqa: E402
 
 
 def training_success(workdir: Path, name: str) -> np.ndarray:
     """The success (0/1) of each training episode of run ``name``, in episode order."""
-    from uavtl_cli.errors import BadInputError
-    from uavtl_cli.training.load import find_run
-
-    run = find_run(workdir, name)
-    if not run.episodes_csv.is_file():
-        raise BadInputError(f"run {name!r} has no {run.episodes_csv.name}")
-    with open(run.episodes_csv, newline="") as f:
-        rows = sorted(csv.DictReader(f), key=lambda r: int(r["episode"]))
-    return np.array([float(r["success"]) for r in rows])
+    return episode_log(workdir, name)["success"]
 
 
 def trailing_mean(y: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
