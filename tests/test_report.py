@@ -223,6 +223,9 @@ def test_ablation_table_compares_with_full_runs_of_the_same_seed(fixture):
     assert row["full_success_rate_mean"] == pytest.approx(
         np.mean([full[s].final["success_rate"] for s in abl]), abs=1e-12
     )
+    for key, by_seed in (("train_violation", abl), ("full_train_violation", full)):
+        shares = [np.mean(by_seed[s].episodes["violation"]) for s in sorted(abl)]
+        assert row[f"{key}_mean"] == pytest.approx(np.mean(shares), abs=1e-12)
 
 
 def test_claims_follow_the_tables_they_cite(fixture):

@@ -36,8 +36,9 @@ TABLES = {
     "mean ± SD over seeds",
     "transfer_pairs": "the same transfer metrics per seed, one row per (transfer run, scratch "
     "run) pair",
-    "ablations": "transfer runs with weight transfer, advice or prefill switched off next to "
-    "the full transfer run of the same env, teacher and seed (final evaluation)",
+    "ablations": "transfer runs with weight transfer, advice or prefill switched off (or advice "
+    "limited to the first N episodes) next to the full transfer run of the same env, teacher "
+    "and seed (final evaluation, and the training over-budget share)",
     "claims": "the paper's claims (robust beats dueling; robust is safer in training; transfer "
     "is faster and safer; the robust teacher transfers better), per city: the numbers that "
     "decide each and whether it holds here (uavtl_cli/report/claims.py)",
@@ -421,6 +422,9 @@ def ablation_rows(runs: list[RunInfo], notes: list[str]) -> list[dict]:
                 for a, f in group
             ]
             _add_stats(row, f"delta_{m}", diffs)
+        # the safety a variant costs or buys in training (issue 5's over-budget point)
+        _add_stats(row, "train_violation", [training_violation(a) for a, _ in group])
+        _add_stats(row, "full_train_violation", [training_violation(f) for _, f in group])
         rows.append(row)
     return rows
 
@@ -439,4 +443,6 @@ ABLATION_COLUMNS: list[Column] = [
     ("full_normalized_success*", "normalised (full)", "{:.3f}"),
     ("violation_rate*", "violations", "{:.3f}"),
     ("full_violation_rate*", "violations (full)", "{:.3f}"),
+    ("train_violation*", "over budget (training)", "{:.3f}"),
+    ("full_train_violation*", "over budget (training, full)", "{:.3f}"),
 ]
