@@ -149,8 +149,8 @@ def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
 
 
 def _ablation_label(transfer: dict) -> str:
-    """ "full", or what the run switched off; advice limited to the first N episodes is its own
-    variant ("advice N"), so such runs are never summed with the paper's full transfer."""
+    """The run's variant: "full", or what it switched off. Advice limited to the first N
+    episodes is a variant of its own ("advice N"), never summed with the full transfer."""
     off = [f"no {opt}" for opt in TRANSFER_OPTIONS if transfer.get(opt, True) is False]
     until = transfer.get("advice_episodes")
     if until is not None and transfer.get("advice", True) is not False:
