@@ -238,6 +238,19 @@ def test_advice_stops_after_advice_episodes(tmp_path, algo):
     assert all(added == 0 for _, _, _, added in after)  # and the memory no longer grows
 
 
+@pytest.mark.parametrize("until", [0, -3, 2.5, True, "200"])
+def test_run_transfer_refuses_a_bad_advice_episodes(tmp_path, until):
+    """The library API checks what the CLI's IntRange(min=1) checks, before touching a run."""
+    from uavtl_cli.transfer.api import run_transfer
+
+    tcfg = learner_config(resolve_training({**SMALL, "algo": "dueling"}), {}, True)
+    with pytest.raises(BadInputError, match="advice_episodes"):
+        run_transfer(
+            RunDir(tmp_path / "tl"), RunDir(tmp_path / "t"), tcfg, {"advice_episodes": until}
+        )
+    assert not (tmp_path / "tl").exists()
+
+
 def test_learner_only_stores_its_own_decisions(tmp_path):
     sub6, _ = two_band_world()
     teacher = _agent("dueling", sub6, seed=3)

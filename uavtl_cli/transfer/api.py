@@ -136,6 +136,9 @@ def run_transfer(
     from uavtl_cli.training.load import load_trained
 
     opts = {**DEFAULT_TRANSFER, **{k: v for k, v in topts.items() if k in DEFAULT_TRANSFER}}
+    until = opts["advice_episodes"]
+    if until is not None and (isinstance(until, bool) or not isinstance(until, int) or until < 1):
+        raise BadInputError(f"advice_episodes must be a whole number >= 1 or None, not {until!r}")
     teacher_cfg, scenario = check_teacher(
         teacher, scenario_cfg, bool(topts.get("allow_city_mismatch", False))
     )
