@@ -13,6 +13,7 @@ import yaml
 from tests.cli_helpers import run_uavtl
 from tests.report_fixtures import FixtureRun, make_fixture_workdir
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.evaluation.budget_test import over_budget_test
 from uavtl_cli.evaluation.transfer_metrics import compare_runs
 from uavtl_cli.report.build import default_out, write_report
 from uavtl_cli.report.claims import claim_rows, time_point_met
@@ -148,6 +149,67 @@ def test_transfer_tables_pair_runs_and_match_compare_runs(fixture):
     ratios = [p["transfer_ratio"] for p in mine]
     assert row["transfer_ratio_mean"] == pytest.approx(np.mean(ratios), abs=1e-12)
     assert row["transfer_ratio_sd"] == pytest.approx(sd(ratios), abs=1e-12)
+
+
+def test_safety_tests_pool_the_counts_over_seeds(fixture):
+    """Per pair, Fisher's p-value of compare_runs; over seeds, the test of the summed counts
+    (never a mean of p-values), which the transfer-safety claim quotes."""
+    work, _, _ = fixture
+    pairs = rows_of(work, "transfer_pairs")
+    summary = rows_of(work, "transfer_metrics")
+    claims = {(c["claim"], c["env"]): c for c in rows_of(work, "claims")}
+    for row in summary:
+        assert "violation_p_lower_mean" not in row
+        group = [p for p in pairs if p["run"] in row["runs"]]
+        for p in group:
+            assert p["violation_p_lower"] == pytest.approx(
+                over_budget_test(
+                    p["tl_violation_episodes"],
+                    p["tl_episodes"],
+                    p["scratch_violation_episodes"],
+                    p["scratch_episodes"],
+                )["p_lower"]
+            )
+        sums = [
+            sum(p[k] for p in group)
+            for k in ("tl_violation_episodes", "tl_episodes", "scratch_violation_episodes")
+        ] + [sum(p["scratch_episodes"] for p in group)]
+        assert sums[0] > 0 and sums[2] > 0  # the fixture's runs do break the budget
+        assert row["tl_violation_episodes_total"] == sums[0]
+        assert row["scratch_episodes_total"] == sums[3]
+        pooled = over_budget_test(*sums)
+        assert row["pooled_violation_p_lower"] == pytest.approx(pooled["p_lower"])
+        assert row["pooled_violation_p_two_sided"] == pytest.approx(pooled["p_two_sided"])
+        if row["ablation"] == "full":
+            evidence = claims[("transfer_safety", f"{row['env']} ({row['teacher_algo']} teacher)")]
+            text = f"pooled {sums[0]} / {sums[1]} vs {sums[2]} / {sums[3]} episodes"
+            assert text in evidence["evidence"]
+            assert f"p (TL lower) {pooled['p_lower']:.3g}" in evidence["evidence"]
+    final = rows_of(work, "final_success")
+    teachers = {
+        (r["env"], r["algo"]): r for r in final if r["kind"] == "teacher" and r["d_th"] == 10
+    }
+    checked = 0
+    for (env, algo), rob in teachers.items():
+        if algo != "robust" or (env, "dueling") not in teachers:
+            continue
+        checked += 1
+        due = teachers[(env, "dueling")]
+        counts = [
+            (r["train_violation_total"], r["train_violation_episodes_total"]) for r in (rob, due)
+        ]
+        test = over_budget_test(*counts[0], *counts[1])
+        evidence = claims[("robust_safety", env)]["evidence"]
+        assert (
+            f"pooled {counts[0][0]} / {counts[0][1]} vs {counts[1][0]} / {counts[1][1]}" in evidence
+        )
+        assert f"p (robust lower) {test['p_lower']:.3g}" in evidence
+    assert checked >= 2
+    shown = (work / "report" / "tables" / "transfer_pairs.md").read_text()
+    assert "| p (TL safer) |" in shown and "over budget (TL)" in shown
+    assert (
+        "p (TL safer, pooled)" in (work / "report" / "tables" / "transfer_metrics.md").read_text()
+    )
 
 
 def test_bounded_time_ratios_are_marked(fixture):

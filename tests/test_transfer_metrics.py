@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from tests.cli_helpers import run_uavtl
+from tests.test_budget_test import brute_force
 from uavtl_cli.cli.eval_commands import results_folder_name
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.transfer_metrics import (
@@ -125,6 +126,14 @@ def test_every_metric_by_hand(pair):
     assert row["scratch_violation_share"] == pytest.approx(0.75)
     assert row["tl_teacher_share"] == pytest.approx(0.25)
     assert (row["tl_episodes"], row["scratch_episodes"]) == (4, 4)
+    # 2 of 4 against 3 of 4 over the budget, Fisher's exact test by brute force
+    assert (row["tl_violation_episodes"], row["scratch_violation_episodes"]) == (2, 3)
+    lower, two = brute_force(2, 4, 3, 4)
+    assert row["violation_p_lower"] == pytest.approx(lower)  # 0.5
+    assert row["violation_p_two_sided"] == pytest.approx(two)  # 1.0
+    cells = {c[0]: c[1:] for c in compare_lines(row)}
+    counts = cells["training episodes over the budget (count; Fisher's exact test)"]
+    assert counts == ("2 of 4", "3 of 4", "p (TL lower) 0.5, two-sided 1")
     assert row["warnings"] == []
     json.dumps(row, allow_nan=False)  # plain JSON: no inf, no NaN
 
@@ -149,6 +158,7 @@ def test_tl_never_reaches_threshold_and_unfinished_scratch(tmp_path):
     assert row["asymptotic_gain"] == pytest.approx(-0.5)
     assert any("'sc' has no final_eval.json" in w for w in row["warnings"])
     assert row["tl_violation_share"] is None and row["tl_episodes"] == 0  # no episode logged
+    assert row["violation_p_lower"] is None and row["violation_p_two_sided"] is None
     cells = dict((c[0][:8], c[1:]) for c in compare_lines(row))
     assert cells["episodes"] == ("never", "100", "-")
 

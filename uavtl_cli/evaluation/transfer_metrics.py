@@ -20,7 +20,9 @@ redone while the runs train. The curves are the periodic greedy evaluations of
   evaluation: its value); **transfer ratio** = area TL / area scratch (None if the scratch
   area is 0);
 - **training shares**: mean of episodes.csv ``violation`` (episodes over the failure budget)
-  per run, mean of ``teacher_share`` (per episode, unweighted by steps) of the TL run.
+  per run, mean of ``teacher_share`` (per episode, unweighted by steps) of the TL run; the
+  over-budget counts, with Fisher's exact test of whether TL's rate is lower than scratch's
+  (one-sided) or differs from it (two-sided; budget_test.py says what the test covers).
 
 Runs of a different env or band are not comparable (BadInputError); other differences (the
 evaluation settings, the city, the episode count, an unfinished run) go into the row's
@@ -37,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
 from uavtl_cli.evaluation.tables import _latex_escape, csv_table
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.training.runs import RunDir
@@ -98,14 +101,20 @@ def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
 
 
 def training_shares(run: RunDir) -> dict:
-    """Trained episodes and the per-episode means of violation and teacher_share (None when
-    no episode has been logged)."""
+    """Trained episodes, how many of them went over the failure budget, and the per-episode
+    means of violation and teacher_share (None when no episode has been logged)."""
     if not run.episodes_csv.is_file():
-        return {"episodes": 0, "violation_share": None, "teacher_share": None}
+        return {
+            "episodes": 0,
+            "violation_episodes": 0,
+            "violation_share": None,
+            "teacher_share": None,
+        }
     cols = _read_csv(run.episodes_csv, ["violation", "teacher_share"])
     n = len(cols["violation"])
     return {
         "episodes": n,
+        "violation_episodes": int(np.count_nonzero(cols["violation"])),
         "violation_share": float(cols["violation"].mean()) if n else None,
         "teacher_share": float(cols["teacher_share"].mean()) if n else None,
     }
@@ -242,6 +251,12 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
     tl_area, sc_area = area_under_curve(tl_ep, tl_ok), area_under_curve(sc_ep, sc_ok)
     tl_sh, sc_sh = training_shares(tl), training_shares(scratch)
     tl_n0, sc_n0 = _none(tl_norm[0]), _none(sc_norm[0])
+    safety = over_budget_test(
+        tl_sh["violation_episodes"],
+        tl_sh["episodes"],
+        sc_sh["violation_episodes"],
+        sc_sh["episodes"],
+    )
     transfer = tl_cfg.get("transfer")
     return {
         "tl_run": tl.name,
@@ -273,6 +288,11 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
         "transfer_ratio": _ratio(tl_area, sc_area),
         "tl_violation_share": tl_sh["violation_share"],
         "scratch_violation_share": sc_sh["violation_share"],
+        "tl_violation_episodes": tl_sh["violation_episodes"],
+        "scratch_violation_episodes": sc_sh["violation_episodes"],
+        # Fisher's exact test of the two counts (budget_test.py): is TL's rate lower?
+        "violation_p_lower": None if safety is None else safety["p_lower"],
+        "violation_p_two_sided": None if safety is None else safety["p_two_sided"],
         "tl_teacher_share": tl_sh["teacher_share"],
         "tl_episodes": tl_sh["episodes"],
         "scratch_episodes": sc_sh["episodes"],
@@ -295,6 +315,12 @@ def _ttt_ratio(row: dict) -> str:
         return "-"
     bound = ratio_bound(row["tl_time_to_threshold"], row["scratch_time_to_threshold"])
     return f"ratio {bound + ' ' if bound else ''}{ratio:.2f}"
+
+
+def _p_values(row: dict) -> dict | None:
+    if row.get("violation_p_lower") is None:
+        return None
+    return {"p_lower": row["violation_p_lower"], "p_two_sided": row["violation_p_two_sided"]}
 
 
 def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
@@ -338,6 +364,12 @@ def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
             "-"
             if row["tl_violation_share"] is None or row["scratch_violation_share"] is None
             else f"{row['tl_violation_share'] - row['scratch_violation_share']:+.3f}",
+        ),
+        (
+            "training episodes over the budget (count; Fisher's exact test)",
+            f"{row['tl_violation_episodes']} of {row['tl_episodes']}",
+            f"{row['scratch_violation_episodes']} of {row['scratch_episodes']}",
+            p_value_text(_p_values(row), "TL"),
         ),
         ("teacher share of actions (mean per episode)", _f(row["tl_teacher_share"]), "-", "-"),
         ("trained episodes", str(row["tl_episodes"]), str(row["scratch_episodes"]), "-"),

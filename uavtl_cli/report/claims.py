@@ -3,13 +3,17 @@
 Why: a reader of a reproduction wants to know, claim by claim, whether it holds here, with the
 numbers that decide it; computing that from the same rows as the other tables keeps the
 verdict and the evidence in step. The bars are the issues' (transfer: time-to-threshold ratio
->= 5 and an asymptote within 0.02 of scratch); a verdict needs both sides measured.
+>= 5 and an asymptote within 0.02 of scratch); a verdict needs both sides measured. The safety
+claims' verdicts compare the means over seeds, as the issues state them; their evidence adds
+Fisher's exact test of the over-budget counts summed over seeds (budget_test.py), so that a
+reader can tell a difference of a few episodes from a real one.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
 from uavtl_cli.report.collect import FULL
 from uavtl_cli.report.tables import TRANSFER_GROUP_IDS, with_bound
 
@@ -44,6 +48,30 @@ def _pm(row: dict, key: str, fmt: str = "{:.3f}") -> str:
     return with_bound(
         row, key, text + (f" ± {fmt.format(sd)}" if sd is not None and n and n >= 2 else "")
     )
+
+
+def _pooled_text(p_lower, p_two_sided, a: tuple[int, int], b: tuple[int, int], first: str) -> str:
+    """'; pooled 116 / 15000 vs 94 / 15000 episodes, p (TL lower) 0.94, two-sided 0.15', or ''
+    for rows made before the counts existed."""
+    if p_lower is None:
+        return ""
+    test = {"p_lower": p_lower, "p_two_sided": p_two_sided}
+    return (
+        f"; pooled {a[0]} / {a[1]} vs {b[0]} / {b[1]} episodes, "
+        f"Fisher's exact {p_value_text(test, first)}"
+    )
+
+
+def _teacher_test(rob: dict, due: dict) -> str:
+    """The robust-safety evidence's pooled test of the teachers' summed over-budget counts."""
+    key = "train_violation"
+    counts = [(r.get(f"{key}_total"), r.get(f"{key}_episodes_total")) for r in (rob, due)]
+    if any(c is None or n is None for c, n in counts):
+        return ""
+    test = over_budget_test(*counts[0], *counts[1])
+    if test is None:
+        return ""
+    return _pooled_text(test["p_lower"], test["p_two_sided"], counts[0], counts[1], "robust")
 
 
 def _verdict(ok: bool | None) -> str:
@@ -116,7 +144,8 @@ def claim_rows(
             "robust_safety",
             env,
             seeds,
-            f"over-budget share {_pm(rob, 'train_violation')} vs {_pm(due, 'train_violation')}",
+            f"over-budget share {_pm(rob, 'train_violation')} vs {_pm(due, 'train_violation')}"
+            + _teacher_test(rob, due),
             _less(rob.get("train_violation_mean"), due.get("train_violation_mean")),
         )
 
@@ -149,7 +178,14 @@ def claim_rows(
             f"{env} ({teacher} teacher)",
             str(n),
             f"over-budget share {_pm(r, 'tl_violation_share')} (TL) vs "
-            f"{_pm(r, 'scratch_violation_share')} (scratch)",
+            f"{_pm(r, 'scratch_violation_share')} (scratch)"
+            + _pooled_text(
+                r.get("pooled_violation_p_lower"),
+                r.get("pooled_violation_p_two_sided"),
+                (r.get("tl_violation_episodes_total"), r.get("tl_episodes_total")),
+                (r.get("scratch_violation_episodes_total"), r.get("scratch_episodes_total")),
+                "TL",
+            ),
             _less(r.get("tl_violation_share_mean"), r.get("scratch_violation_share_mean")),
         )
     by_teacher = {(r["env"], r.get("teacher_algo")): r for r in full}

@@ -165,6 +165,23 @@ def training_violation(r: RunInfo) -> float | None:
     return float(np.nanmean(v)) if v is not None and len(v) else None
 
 
+def training_violation_counts(r: RunInfo) -> tuple[int, int]:
+    """(episodes over the failure budget, episodes logged) of one run's training."""
+    v = r.episodes.get("violation")
+    if v is None or not len(v):
+        return 0, 0
+    v = v[~np.isnan(v)]
+    return int(np.count_nonzero(v)), len(v)
+
+
+def _add_pooled_counts(row: dict, key: str, counts) -> None:
+    """KEY_total and KEY_episodes_total: the group's counts summed over seeds, which the
+    claims' pooled test (budget_test.py) reads."""
+    counts = list(counts)
+    row[f"{key}_total"] = sum(c for c, _ in counts)
+    row[f"{key}_episodes_total"] = sum(n for _, n in counts)
+
+
 FINAL_METRICS = [
     ("success_rate", "success", "{:.3f}"),
     ("normalized_success", "normalised", "{:.3f}"),
@@ -194,6 +211,7 @@ def final_success_rows(runs: list[RunInfo]) -> list[dict]:
         for metric, _, _ in FINAL_METRICS:
             if metric == "train_violation":
                 _add_stats(row, metric, [training_violation(r) for r in group])
+                _add_pooled_counts(row, metric, [training_violation_counts(r) for r in group])
             else:
                 _add_stats(row, metric, [r.final.get(metric) for r in group])
         rows.append(row)
@@ -281,7 +299,9 @@ def transfer_rows(
     metric_keys = [
         k
         for k in dict.fromkeys(k for p in pairs for k in p)
-        if k not in _PAIR_IDS and any(_is_number(p.get(k)) for p in pairs)
+        if k not in _PAIR_IDS
+        and k not in _PER_PAIR_ONLY
+        and any(_is_number(p.get(k)) for p in pairs)
     ]
     buckets: dict[tuple, list[dict]] = defaultdict(list)
     for p in pairs:
@@ -295,8 +315,29 @@ def transfer_rows(
             _add_stats(row, k, [float(p[k]) if _is_number(p.get(k)) else None for p in group])
             if any(f"{k}_bound" in p for p in group):
                 _add_bounds(row, k, group)
+        _add_pooled_test(row, group)
         summary.append(row)
     return pairs, summary
+
+
+# a mean of p-values over seeds means nothing: the rows over seeds test the summed counts
+_PER_PAIR_ONLY = ("violation_p_lower", "violation_p_two_sided")
+
+
+def _add_pooled_test(row: dict, group: list[dict]) -> None:
+    """The over-budget counts of the group's pairs summed over seeds, and Fisher's exact test
+    of the sums (TL lower than scratch?), for the transfer-safety claim."""
+    from uavtl_cli.evaluation.budget_test import over_budget_test
+
+    keys = ("tl_violation_episodes", "tl_episodes", "scratch_violation_episodes")
+    keys = (*keys, "scratch_episodes")
+    if not all(_is_number(p.get(k)) for p in group for k in keys):
+        return  # pairs made before the counts existed
+    totals = [int(sum(p[k] for p in group)) for k in keys]
+    row.update({f"{k}_total": t for k, t in zip(keys, totals, strict=True)})
+    test = over_budget_test(*totals)
+    row["pooled_violation_p_lower"] = None if test is None else test["p_lower"]
+    row["pooled_violation_p_two_sided"] = None if test is None else test["p_two_sided"]
 
 
 # what makes transfer pairs one row over seeds (the claims judge each group pair by pair)
@@ -316,8 +357,13 @@ TRANSFER_SHOWN: list[Column] = [
     ("tl_area", "area (TL)", "{:.3f}"),
     ("scratch_area", "area (scratch)", "{:.3f}"),
     ("transfer_ratio", "transfer ratio", "{:.2f}"),
+    ("tl_violation_share", "over budget (TL)", "{:.4f}"),
+    ("scratch_violation_share", "over budget (scratch)", "{:.4f}"),
+    ("violation_p_lower", "p (TL safer)", "{:.3g}"),
     ("tl_teacher_share", "teacher share", "{:.3f}"),
 ]
+# over seeds, Fisher's exact test of the summed counts stands for the per-pair p-values
+POOLED_SHOWN: Column = ("pooled_violation_p_lower", "p (TL safer, pooled)", "{:.3g}")
 
 
 def transfer_columns(rows: list[dict], per_seed: bool) -> list[Column]:
@@ -347,6 +393,8 @@ def transfer_columns(rows: list[dict], per_seed: bool) -> list[Column]:
             *shown,
         ]
     shown = [(f"{k}*", h, f) for k, h, f in TRANSFER_SHOWN if f"{k}_mean" in present]
+    if POOLED_SHOWN[0] in present:
+        shown.append(POOLED_SHOWN)
     if not shown:
         keys = [
             k[: -len("_mean")]
