@@ -48,7 +48,7 @@ def test_direction_and_size_of_the_evidence():
 
 def test_no_episodes_and_bad_counts():
     assert over_budget_test(0, 0, 3, 10) is None and over_budget_test(1, 5, 0, 0) is None
-    assert p_value_text(None, "TL") == "-"
+    assert p_value_text(None, None, "TL") == "-"
     for bad in ((6, 5, 0, 5), (-1, 5, 0, 5), (1.5, 5, 0, 5), (True, 5, 0, 5)):
         with pytest.raises(BadInputError):
             over_budget_test(*bad)
@@ -56,5 +56,5 @@ def test_no_episodes_and_bad_counts():
 
 
 def test_text_names_the_first_learner():
-    text = p_value_text({"p_lower": 0.01234, "p_two_sided": 0.02468}, "TL")
+    text = p_value_text(0.01234, 0.02468, "TL")
     assert text == "p (TL lower) 0.0123, two-sided 0.0247"

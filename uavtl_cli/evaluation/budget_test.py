@@ -55,11 +55,11 @@ def over_budget_test(a_over: int, a_episodes: int, b_over: int, b_episodes: int)
     }
 
 
-def p_value_text(result: dict | None, first: str) -> str:
-    """The p-values as a table cell: "p (TL lower) 0.012, two-sided 0.024"."""
-    if result is None:
+def p_value_text(p_lower: float | None, p_two_sided: float | None, first: str) -> str:
+    """The p-values as a table cell: "p (TL lower) 0.012, two-sided 0.024"; "-" without a test."""
+    if p_lower is None:
         return "-"
-    return f"p ({first} lower) {result['p_lower']:.3g}, two-sided {result['p_two_sided']:.3g}"
+    return f"p ({first} lower) {p_lower:.3g}, two-sided {p_two_sided:.3g}"
 
 
 __all__ = ["over_budget_test", "p_value_text"]

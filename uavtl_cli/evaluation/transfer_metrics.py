@@ -317,12 +317,6 @@ def _ttt_ratio(row: dict) -> str:
     return f"ratio {bound + ' ' if bound else ''}{ratio:.2f}"
 
 
-def _p_values(row: dict) -> dict | None:
-    if row.get("violation_p_lower") is None:
-        return None
-    return {"p_lower": row["violation_p_lower"], "p_two_sided": row["violation_p_two_sided"]}
-
-
 def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
     """(metric, TL, scratch, TL vs scratch) cells of a comparison row, for every table."""
     return [
@@ -369,7 +363,7 @@ def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
             "training episodes over the budget (count; Fisher's exact test)",
             f"{row['tl_violation_episodes']} of {row['tl_episodes']}",
             f"{row['scratch_violation_episodes']} of {row['scratch_episodes']}",
-            p_value_text(_p_values(row), "TL"),
+            p_value_text(row["violation_p_lower"], row["violation_p_two_sided"], "TL"),
         ),
         ("teacher share of actions (mean per episode)", _f(row["tl_teacher_share"]), "-", "-"),
         ("trained episodes", str(row["tl_episodes"]), str(row["scratch_episodes"]), "-"),

@@ -55,10 +55,9 @@ def _pooled_text(p_lower, p_two_sided, a: tuple[int, int], b: tuple[int, int], f
     for rows made before the counts existed."""
     if p_lower is None:
         return ""
-    test = {"p_lower": p_lower, "p_two_sided": p_two_sided}
     return (
         f"; pooled {a[0]} / {a[1]} vs {b[0]} / {b[1]} episodes, "
-        f"Fisher's exact {p_value_text(test, first)}"
+        f"Fisher's exact {p_value_text(p_lower, p_two_sided, first)}"
     )
 
 

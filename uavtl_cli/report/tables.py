@@ -161,8 +161,8 @@ def _add_stats(row: dict, key: str, values) -> None:
 
 def training_violation(r: RunInfo) -> float | None:
     """Share of training episodes over the failure budget (mean of episodes.csv violation)."""
-    v = r.episodes.get("violation")
-    return float(np.nanmean(v)) if v is not None and len(v) else None
+    over, episodes = training_violation_counts(r)
+    return over / episodes if episodes else None
 
 
 def training_violation_counts(r: RunInfo) -> tuple[int, int]:
@@ -329,8 +329,12 @@ def _add_pooled_test(row: dict, group: list[dict]) -> None:
     of the sums (TL lower than scratch?), for the transfer-safety claim."""
     from uavtl_cli.evaluation.budget_test import over_budget_test
 
-    keys = ("tl_violation_episodes", "tl_episodes", "scratch_violation_episodes")
-    keys = (*keys, "scratch_episodes")
+    keys = (
+        "tl_violation_episodes",
+        "tl_episodes",
+        "scratch_violation_episodes",
+        "scratch_episodes",
+    )
     if not all(_is_number(p.get(k)) for p in group for k in keys):
         return  # pairs made before the counts existed
     totals = [int(sum(p[k] for p in group)) for k in keys]
