@@ -19,6 +19,7 @@ from uavtl_cli.evaluation.transfer_metrics import (
     compare_runs,
     ratio_bound,
     read_eval_curve,
+    start_interval,
     time_to_threshold,
 )
 from uavtl_cli.training.loop import EPISODE_COLUMNS, EVAL_COLUMNS
@@ -57,7 +58,17 @@ def make_run(
     run.config.write_text(yaml.safe_dump(config))
     lines = [",".join(EVAL_COLUMNS)]
     for ep, s in zip(episodes, success, strict=True):
-        values = [ep, s, s / oracle, oracle, 30.0, 2.0, 0.1, 0.05, ep * 0.1]
+        values = [
+            ep,
+            s,
+            s / oracle if oracle else float("nan"),
+            oracle,
+            30.0,
+            2.0,
+            0.1,
+            0.05,
+            ep * 0.1,
+        ]
         lines.append(",".join(map(str, values)))
     run.evals_csv.write_text("\n".join(lines) + "\n")
     lines = [",".join(EPISODE_COLUMNS)]
@@ -136,6 +147,45 @@ def test_every_metric_by_hand(pair):
     assert counts == ("2 of 4", "3 of 4", "p (TL lower) 0.5, two-sided 1")
     assert row["warnings"] == []
     json.dumps(row, allow_nan=False)  # plain JSON: no inf, no NaN
+
+
+def wilson_by_hand(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval from its closed form (not scipy)."""
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return centre - half, centre + half
+
+
+def test_start_interval_is_wilson_over_the_oracle(pair):
+    row = compare_runs(*pair)
+    # TL: 40 of the 100 evaluation starts, oracle 0.8; scratch: 10 of 100
+    for who, k in (("tl", 40), ("scratch", 10)):
+        low, high = wilson_by_hand(k, 100)
+        assert row[f"{who}_start_normalized_low"] == pytest.approx(low / 0.8, abs=1e-12)
+        assert row[f"{who}_start_normalized_high"] == pytest.approx(high / 0.8, abs=1e-12)
+        assert row[f"{who}_start_normalized_low"] < row[f"{who}_start_normalized"]
+        assert row[f"{who}_start_normalized"] < row[f"{who}_start_normalized_high"]
+    cells = {c[0]: c[1:] for c in compare_lines(row)}
+    tl_cell = cells["normalised success at episode 0, 95 % Wilson interval"][0]
+    low, high = wilson_by_hand(40, 100)
+    assert tl_cell == f"[{low / 0.8:.3f}, {high / 0.8:.3f}]"
+
+
+def test_start_interval_counts_the_starts_flown(tmp_path):
+    # eval_starts above the evaluation pool: the loop flies the pool's 500 (loop.py's slice)
+    run = make_run(tmp_path, "a", [0, 100], [0.4, 0.5], training={"eval_starts": 600})
+    low, high = wilson_by_hand(200, 500)
+    interval = start_interval(run, run.read_config())
+    assert interval == pytest.approx((low / 0.8, high / 0.8), abs=1e-12)
+    # a rate that is no whole count of the starts, or no start count: no interval
+    run = make_run(tmp_path, "b", [0, 100], [0.405, 0.5])
+    assert start_interval(run, run.read_config()) is None
+    run = make_run(tmp_path, "c", [0, 100], [0.4, 0.5], training={"eval_starts": None})
+    assert start_interval(run, run.read_config()) is None
+    # an oracle that solved none of the starts: no normalised interval
+    run = make_run(tmp_path, "d", [0, 100], [0.0, 0.0], oracle=0.0)
+    assert start_interval(run, run.read_config()) is None
 
 
 def test_read_eval_curve_sorts_by_episode(tmp_path):

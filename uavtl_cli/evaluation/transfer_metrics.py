@@ -5,7 +5,11 @@ redone while the runs train. The curves are the periodic greedy evaluations of
 ``metrics/evals.csv`` (episode 0 and every ``eval_every`` episodes, on the same fixed starts):
 
 - **jumpstart**: success (and normalised success) of the TL run at its first evaluation
-  (episode 0, before any training), and TL minus scratch at that point;
+  (episode 0, before any training), and TL minus scratch at that point; each run's normalised
+  success there also gets a 95 % Wilson interval over its ``eval_starts`` starts (divided by
+  the oracle's success on the same starts, which is fixed: the oracle is deterministic), because
+  the first evaluation flies 100 starts by default and a jumpstart near 0.5 is decided by
+  a few of them;
 - **asymptotic success**: each run's final success, ``final_eval.json`` ``success_rate`` when
   the run has finished, else its last periodic evaluation (``*_final_source`` says which), and
   TL minus scratch;
@@ -40,6 +44,7 @@ import numpy as np
 
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
+from uavtl_cli.evaluation.metrics import wilson_interval
 from uavtl_cli.evaluation.tables import _latex_escape, csv_table
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.training.runs import RunDir
@@ -86,6 +91,30 @@ def read_eval_curve(run: RunDir) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         cols["success_rate"][order],
         cols["normalized_success"][order],
     )
+
+
+def start_interval(run: RunDir, cfg: dict) -> tuple[float, float] | None:
+    """95 % Wilson interval of the normalised success at the first periodic evaluation: the
+    successes among the run's evaluation starts, over the oracle's success on those starts.
+    None when the run's config or evals.csv cannot say how many starts there were (runs made
+    before the oracle column, an oracle that solved none, a rate that is not a whole count)."""
+    starts = _get(cfg, "training", "eval_starts")
+    if not isinstance(starts, int) or starts <= 0:
+        return None
+    evaluation = _get(cfg, "scenario", "evaluation")
+    pool = evaluation.get("episodes") if isinstance(evaluation, dict) else None
+    n = min(starts, pool) if isinstance(pool, int) and pool > 0 else starts  # loop.py's slice
+    try:
+        cols = _read_csv(run.evals_csv, ["episode", "success_rate", "oracle_success_rate"])
+    except BadInputError:
+        return None
+    first = int(np.argmin(cols["episode"]))
+    rate, oracle = cols["success_rate"][first], cols["oracle_success_rate"][first]
+    count = rate * n
+    if not (math.isfinite(oracle) and oracle > 0) or abs(count - round(count)) > 1e-6:
+        return None
+    low, high = wilson_interval(round(count), n)
+    return low / oracle, high / oracle
 
 
 def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
@@ -251,6 +280,7 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
     tl_area, sc_area = area_under_curve(tl_ep, tl_ok), area_under_curve(sc_ep, sc_ok)
     tl_sh, sc_sh = training_shares(tl), training_shares(scratch)
     tl_n0, sc_n0 = _none(tl_norm[0]), _none(sc_norm[0])
+    tl_ci, sc_ci = start_interval(tl, tl_cfg), start_interval(scratch, sc_cfg)
     safety = over_budget_test(
         tl_sh["violation_episodes"],
         tl_sh["episodes"],
@@ -270,6 +300,11 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
         "tl_start_normalized": tl_n0,
         "scratch_start_success": float(sc_ok[0]),
         "scratch_start_normalized": sc_n0,
+        # 95 % Wilson interval of the normalised success at episode 0 (start_interval)
+        "tl_start_normalized_low": None if tl_ci is None else tl_ci[0],
+        "tl_start_normalized_high": None if tl_ci is None else tl_ci[1],
+        "scratch_start_normalized_low": None if sc_ci is None else sc_ci[0],
+        "scratch_start_normalized_high": None if sc_ci is None else sc_ci[1],
         "jumpstart": float(tl_ok[0] - sc_ok[0]),
         "jumpstart_normalized": None if tl_n0 is None or sc_n0 is None else tl_n0 - sc_n0,
         "tl_final_success": tl_final,
@@ -305,6 +340,11 @@ def _f(value, fmt: str = "{:.3f}") -> str:
     return "-" if value is None else fmt.format(value)
 
 
+def _interval(row: dict, who: str) -> str:
+    low, high = row.get(f"{who}_start_normalized_low"), row.get(f"{who}_start_normalized_high")
+    return "-" if low is None or high is None else f"[{low:.3f}, {high:.3f}]"
+
+
 def _ttt(value: int | None) -> str:
     return "never" if value is None else str(value)
 
@@ -331,6 +371,12 @@ def compare_lines(row: dict) -> list[tuple[str, str, str, str]]:
             _f(row["tl_start_normalized"]),
             _f(row["scratch_start_normalized"]),
             _f(row["jumpstart_normalized"], "{:+.3f}"),
+        ),
+        (
+            "normalised success at episode 0, 95 % Wilson interval",
+            _interval(row, "tl"),
+            _interval(row, "scratch"),
+            "-",
         ),
         (
             "final success (asymptotic)",

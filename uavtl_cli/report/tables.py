@@ -320,8 +320,16 @@ def transfer_rows(
     return pairs, summary
 
 
-# a mean of p-values over seeds means nothing: the rows over seeds test the summed counts
-_PER_PAIR_ONLY = ("violation_p_lower", "violation_p_two_sided")
+# a mean of p-values over seeds means nothing: the rows over seeds test the summed counts;
+# nor does a mean of interval bounds (the per-pair intervals of the start stay in the pairs)
+_PER_PAIR_ONLY = (
+    "violation_p_lower",
+    "violation_p_two_sided",
+    "tl_start_normalized_low",
+    "tl_start_normalized_high",
+    "scratch_start_normalized_low",
+    "scratch_start_normalized_high",
+)
 
 
 def _add_pooled_test(row: dict, group: list[dict]) -> None:
@@ -352,6 +360,7 @@ _PAIR_IDS = (*TRANSFER_GROUP_IDS, "seed", "run", "scratch_run")
 # The metrics of compare_runs shown in the Markdown and LaTeX tables (JSON and CSV keep all).
 TRANSFER_SHOWN: list[Column] = [
     ("jumpstart", "jumpstart", "{:+.3f}"),
+    ("tl_start_normalized", "TL at episode 0 (normalised)", "{:.3f}"),
     ("tl_final_success", "final (TL)", "{:.3f}"),
     ("scratch_final_success", "final (scratch)", "{:.3f}"),
     ("asymptotic_gain", "asymptotic gain", "{:+.3f}"),
