@@ -105,8 +105,9 @@ def one_line_errors():
         raise SystemExit(error.exit_code) from None
 
 
-def load_runs(args):
-    """(name, agent, world, config) of each of ``args.runs``, at one torch thread. A run
+def load_runs(args, band: str | None = None):
+    """(name, agent, world, config) of each of ``args.runs``, at one torch thread, in the
+    world of ``band`` (default: each run's own band). A run
     written ``RUN@CHECKPOINT`` (``highrise-robust-s0@best``) loads that checkpoint instead of
     ``--checkpoint``'s, so a run's final weights and its best.pt can be compared on the same
     starts. The name yielded is the agent's ``run``: RUN for the latest weights, RUN@best for
@@ -121,7 +122,7 @@ def load_runs(args):
         with one_line_errors():
             run = find_run(args.workdir, run_name)
             agent, world, config = load_trained(
-                run, args.workdir, checkpoint=checkpoint or args.checkpoint
+                run, args.workdir, band=band, checkpoint=checkpoint or args.checkpoint
             )
         yield agent.run, agent, world, config
 
