@@ -29,10 +29,12 @@ from _common import load_runs, runs_parser  # noqa: E402
 
 
 def normalised(success: np.ndarray, solvable: int) -> str:
-    """Normalised success with its 95 % Wilson interval (the oracle's count fixed)."""
+    """Normalised success with its 95 % Wilson interval (the oracle's count fixed; at most 1,
+    since no policy solves a start the oracle's exact search cannot)."""
     low, high = wilson_interval(int(success.sum()), len(success))
     n = len(success)
-    return f"{success.sum() / solvable:.3f} [{low * n / solvable:.3f}, {high * n / solvable:.3f}]"
+    high = min(high * n / solvable, 1.0)
+    return f"{success.sum() / solvable:.3f} [{low * n / solvable:.3f}, {high:.3f}]"
 
 
 def main() -> None:
@@ -42,7 +44,8 @@ def main() -> None:
     args = ap.parse_args()
     print(
         "run | starts | normalised [95 % CI]: run / straight | violations: run / straight | "
-        "only run / only straight, McNemar p | first N: run / straight"
+        "failures per flight: run / straight | only run / only straight, McNemar p | "
+        "first N: run / straight"
     )
     for name, agent, world, config in load_runs(args, band=args.band):
         ev = config["scenario"]["evaluation"]
@@ -58,6 +61,7 @@ def main() -> None:
             f"{normalised(run.success, int(solvable_start.sum()))} / "
             f"{normalised(straight.success, int(solvable_start.sum()))} | "
             f"{run.violation.mean():.3f} / {straight.violation.mean():.3f} | "
+            f"{run.failures.mean():.2f} / {straight.failures.mean():.2f} | "
             f"{only_run} / {only_straight}, p {p:.3g} | "
             f"{normalised(run.success[:k], head)} / {normalised(straight.success[:k], head)}"
         )

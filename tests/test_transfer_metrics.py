@@ -183,6 +183,11 @@ def test_start_interval_counts_the_starts_flown(tmp_path):
     assert start_interval(run, run.read_config()) is None
     run = make_run(tmp_path, "c", [0, 100], [0.4, 0.5], training={"eval_starts": None})
     assert start_interval(run, run.read_config()) is None
+    # every start the oracle solves flown successfully: the upper end stops at 1
+    run = make_run(tmp_path, "e", [0, 100], [0.8, 0.8], oracle=0.8)
+    low, high = wilson_by_hand(80, 100)
+    assert high / 0.8 > 1
+    assert start_interval(run, run.read_config()) == pytest.approx((low / 0.8, 1.0), abs=1e-12)
     # an oracle that solved none of the starts: no normalised interval
     run = make_run(tmp_path, "d", [0, 100], [0.0, 0.0], oracle=0.0)
     assert start_interval(run, run.read_config()) is None

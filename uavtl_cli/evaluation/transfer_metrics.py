@@ -7,9 +7,9 @@ redone while the runs train. The curves are the periodic greedy evaluations of
 - **jumpstart**: success (and normalised success) of the TL run at its first evaluation
   (episode 0, before any training), and TL minus scratch at that point; each run's normalised
   success there also gets a 95 % Wilson interval over its ``eval_starts`` starts (divided by
-  the oracle's success on the same starts, which is fixed: the oracle is deterministic), because
-  the first evaluation flies 100 starts by default and a jumpstart near 0.5 is decided by
-  a few of them;
+  the oracle's success on the same starts, which is fixed: the oracle is deterministic; and
+  capped at 1, since its exact search solves every start any policy can), because the first
+  evaluation flies 100 starts by default and a jumpstart near 0.5 is decided by a few of them;
 - **asymptotic success**: each run's final success, ``final_eval.json`` ``success_rate`` when
   the run has finished, else its last periodic evaluation (``*_final_source`` says which), and
   TL minus scratch;
@@ -114,7 +114,8 @@ def start_interval(run: RunDir, cfg: dict) -> tuple[float, float] | None:
     if not (math.isfinite(oracle) and oracle > 0) or abs(count - round(count)) > 1e-6:
         return None
     low, high = wilson_interval(round(count), n)
-    return low / oracle, high / oracle
+    # no policy succeeds where the oracle's exact search finds no path, so 1 is the ceiling
+    return low / oracle, min(high / oracle, 1.0)
 
 
 def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
