@@ -127,9 +127,9 @@ def load_runs(args, band: str | None = None):
         yield agent.run, agent, world, config
 
 
-def load_run(args, robust: bool = False):
-    """(agent, world, config) of ``args.run`` at one torch thread; ``robust``: refuse any other
-    algorithm with a one-line error."""
+def load_run(args, robust: bool = False, band: str | None = None):
+    """(agent, world, config) of ``args.run`` at one torch thread, in the world of ``band``
+    (default: the run's own); ``robust``: refuse any other algorithm with a one-line error."""
     import torch
 
     from uavtl_cli.training.load import find_run, load_trained
@@ -137,7 +137,9 @@ def load_run(args, robust: bool = False):
     torch.set_num_threads(1)
     with one_line_errors():
         run = find_run(args.workdir, args.run)
-        agent, world, config = load_trained(run, args.workdir, checkpoint=args.checkpoint)
+        agent, world, config = load_trained(
+            run, args.workdir, band=band, checkpoint=args.checkpoint
+        )
     if robust and agent.algo != "robust":
         raise SystemExit("error: the run is not a robust DDQN")
     return agent, world, config

@@ -21,7 +21,7 @@ reference flies them within it, is calibrated but locked into a route (it knows 
 breaks the budget and has not found the other), not misled by its estimate.
 
     python benchmarks/constraint_calibration.py --workdir WORKDIR --run RUN [--starts 400]
-        [--checkpoint latest|best] [--reference RUN]
+        [--checkpoint latest|best] [--reference RUN] [--band sub6|mmwave]
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.stats import spearmanr
 
 from uavtl_cli.agents.safe_policy import solve_safe_policy
 from uavtl_cli.seeding import rng_for
@@ -109,8 +110,15 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=400)
     ap.add_argument("--seed", type=int, default=123)
     ap.add_argument("--reference", default=None, help="a run to fly the violated starts too")
+    ap.add_argument(
+        "--band",
+        default=None,
+        choices=["sub6", "mmwave"],
+        help="fly the run in this band's world (default: its own): a sub6 teacher's estimate "
+        "at mmWave is what a transferred learner starts from",
+    )
     args = ap.parse_args()
-    agent, world, config = load_run(args, robust=True)
+    agent, world, config = load_run(args, robust=True, band=args.band)
     rng = rng_for(args.seed, "calibration")
     starts = sample_starts(world, args.starts, rng)
     gamma_d = agent.constraint_discount()
@@ -131,6 +139,11 @@ def main() -> None:
         )
         if not sample:
             greedy = r
+    rho = spearmanr(d0, greedy["per_start"]).statistic
+    print(
+        f"rank correlation of Q_D(s0) with the greedy flight's failures per start (Spearman): "
+        f"{rho:+.3f}"
+    )
     print("greedy rollouts by the agent's own Q_D(s0): share of starts, failures, violations")
     for lo, hi in ((0, 2), (2, 5), (5, 8), (8, budget), (budget, np.inf)):
         m = (d0 >= lo) & (d0 < hi)
@@ -155,7 +168,7 @@ def compare_reference(args, world, starts, greedy: dict, d0: np.ndarray, budget,
     """The reference run's greedy failures on the starts where the run breaks the budget."""
     ref_args = copy.copy(args)
     ref_args.run = args.reference
-    ref, ref_world, _ = load_run(ref_args, robust=True)
+    ref, ref_world, _ = load_run(ref_args, robust=True, band=args.band)
     if (ref_world.env, ref_world.band) != (world.env, world.band):
         raise SystemExit(f"error: the reference run is {ref_world.env}/{ref_world.band}")
     bad = greedy["per_start_violation"]
