@@ -108,6 +108,8 @@ def start_interval(run: RunDir, cfg: dict) -> tuple[float, float] | None:
         cols = _read_csv(run.evals_csv, ["episode", "success_rate", "oracle_success_rate"])
     except BadInputError:
         return None
+    if len(cols["episode"]) == 0:
+        return None
     first = int(np.argmin(cols["episode"]))
     rate, oracle = cols["success_rate"][first], cols["oracle_success_rate"][first]
     count = rate * n
