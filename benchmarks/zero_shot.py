@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavtl_cli.evaluation.metrics import paired_success_test, wilson_interval
+from uavtl_cli.evaluation.metrics import normalized_interval, paired_success_test
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
 from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.policies.yardsticks import GreedyPolicy
@@ -29,12 +29,10 @@ from _common import load_runs, runs_parser  # noqa: E402
 
 
 def normalised(success: np.ndarray, solvable: int) -> str:
-    """Normalised success with its 95 % Wilson interval (the oracle's count fixed; at most 1,
-    since no policy solves a start the oracle's exact search cannot)."""
-    low, high = wilson_interval(int(success.sum()), len(success))
+    """Normalised success with its 95 % interval (``metrics.normalized_interval``)."""
     n = len(success)
-    high = min(high * n / solvable, 1.0)
-    return f"{success.sum() / solvable:.3f} [{low * n / solvable:.3f}, {high:.3f}]"
+    low, high = normalized_interval(int(success.sum()), n, solvable / n)
+    return f"{success.sum() / solvable:.3f} [{low:.3f}, {high:.3f}]"
 
 
 def main() -> None:

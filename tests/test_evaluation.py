@@ -11,7 +11,11 @@ import pytest
 
 from tests.worlds import make_world
 from uavtl_cli.evaluation.evaluate import evaluate
-from uavtl_cli.evaluation.metrics import paired_success_test, wilson_interval
+from uavtl_cli.evaluation.metrics import (
+    normalized_interval,
+    paired_success_test,
+    wilson_interval,
+)
 from uavtl_cli.evaluation.rollout import evaluation_starts
 from uavtl_cli.evaluation.tables import write_tables
 from uavtl_cli.policies import make_yardstick
@@ -35,7 +39,8 @@ ROW_KEYS = {
 }
 
 
-def _wilson(k, n, z=1.959963984540054):
+def wilson_by_hand(k, n, z=1.959963984540054):
+    """The Wilson score interval from its closed form (not scipy)."""
     p = k / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
@@ -45,10 +50,19 @@ def _wilson(k, n, z=1.959963984540054):
 @pytest.mark.parametrize(("k", "n"), [(50, 100), (0, 10), (10, 10), (437, 500), (1, 3)])
 def test_wilson_interval(k, n):
     lo, hi = wilson_interval(k, n)
-    want = _wilson(k, n)
+    want = wilson_by_hand(k, n)
     assert lo == pytest.approx(max(want[0], 0.0), abs=1e-9)
     assert hi == pytest.approx(min(want[1], 1.0), abs=1e-9)
     assert wilson_interval(50, 100) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+
+
+@pytest.mark.parametrize(("k", "n", "oracle"), [(40, 100, 0.92), (92, 100, 0.92), (0, 50, 0.5)])
+def test_normalized_interval_is_wilson_over_the_oracle_capped_at_one(k, n, oracle):
+    lo, hi = normalized_interval(k, n, oracle)
+    want = wilson_by_hand(k, n)
+    assert lo == pytest.approx(max(want[0], 0.0) / oracle, abs=1e-9)
+    assert hi == pytest.approx(min(want[1] / oracle, 1.0), abs=1e-9)
+    assert hi <= 1.0  # 92 of 100 with the oracle at 0.92: the interval stops at 1
 
 
 def _mcnemar_exact(b, c):

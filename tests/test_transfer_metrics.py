@@ -11,6 +11,7 @@ import yaml
 
 from tests.cli_helpers import run_uavtl
 from tests.test_budget_test import brute_force
+from tests.test_evaluation import wilson_by_hand
 from uavtl_cli.cli.eval_commands import results_folder_name
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.transfer_metrics import (
@@ -147,14 +148,6 @@ def test_every_metric_by_hand(pair):
     assert counts == ("2 of 4", "3 of 4", "p (TL lower) 0.5, two-sided 1")
     assert row["warnings"] == []
     json.dumps(row, allow_nan=False)  # plain JSON: no inf, no NaN
-
-
-def wilson_by_hand(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """The Wilson score interval from its closed form (not scipy)."""
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return centre - half, centre + half
 
 
 def test_start_interval_is_wilson_over_the_oracle(pair):

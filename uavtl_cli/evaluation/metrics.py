@@ -16,6 +16,16 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return float(ci.low), float(ci.high)
 
 
+def normalized_interval(
+    successes: int, n: int, oracle_rate: float, confidence: float = 0.95
+) -> tuple[float, float]:
+    """Wilson interval of ``successes`` in ``n`` starts over the oracle's success rate on the
+    same starts. The oracle is deterministic, so its rate is fixed, not sampled; and its exact
+    search solves every start any policy can, so the upper end is capped at 1."""
+    low, high = wilson_interval(successes, n, confidence)
+    return low / oracle_rate, min(high / oracle_rate, 1.0)
+
+
 def paired_success_test(a: np.ndarray, b: np.ndarray) -> tuple[int, int, float]:
     """Two policies flown from the same starts: the starts only ``a`` solves, those only ``b``
     solves, and the exact McNemar p-value (two-sided binomial test of the discordant starts).

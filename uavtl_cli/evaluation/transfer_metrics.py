@@ -44,7 +44,7 @@ import numpy as np
 
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
-from uavtl_cli.evaluation.metrics import wilson_interval
+from uavtl_cli.evaluation.metrics import normalized_interval
 from uavtl_cli.evaluation.tables import _latex_escape, csv_table
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.training.runs import RunDir
@@ -115,9 +115,7 @@ def start_interval(run: RunDir, cfg: dict) -> tuple[float, float] | None:
     count = rate * n
     if not (math.isfinite(oracle) and oracle > 0) or abs(count - round(count)) > 1e-6:
         return None
-    low, high = wilson_interval(round(count), n)
-    # no policy succeeds where the oracle's exact search finds no path, so 1 is the ceiling
-    return low / oracle, min(high / oracle, 1.0)
+    return normalized_interval(round(count), n, float(oracle))
 
 
 def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
