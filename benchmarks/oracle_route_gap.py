@@ -57,7 +57,7 @@ def main() -> None:
     ev = config["scenario"]["evaluation"]
     starts = evaluation_starts(world, ev["episodes"], ev["seed"])
     best = oracle_steps(world, starts)
-    gamma, lam = agent.cfg["discount"], agent.failure_cost
+    gamma, lam = agent.cfg["discount"], agent.switches.failure_cost
     run_b, _, run_c, run_a = fly(agent, world, starts, lam)
     orc_b, orc_p, orc_c, orc_a = fly(OraclePolicy(), world, starts, lam)
     long = best >= args.min_steps

@@ -230,7 +230,7 @@ def test_cosine_schedule_follows_half_a_cosine_to_the_end_rates():
 def test_explore_temperature_draws_from_the_softened_policy():
     """robust.explore_temperature = T_e draws training actions from softmax(log pi_hat / T_e):
     the frequencies match it (a sharp pi_hat spreads), and T_e = 1 draws from pi_hat itself."""
-    from uavtl_cli.agents.robust import softened
+    from uavtl_cli.agents.exploration import softened
 
     p = np.array([0.9, 0.07, 0.02, 0.01])
     assert np.allclose(softened(p, 1.0), p)
@@ -258,7 +258,7 @@ def test_explore_temperature_draws_from_the_softened_policy():
 def test_explore_temperature_from_starts_the_softening_at_that_episode():
     """robust.explore_temperature_from = E: training draws come from pi_hat itself before
     episode E and from the softened policy from E on (late exploration once pi_hat is sharp)."""
-    from uavtl_cli.agents.robust import softened
+    from uavtl_cli.agents.exploration import softened
 
     world = make_world(failure=np.zeros((10, 10), np.uint8))
     robust = {**SMALL["robust"], "explore_temperature": 4.0, "explore_temperature_from": 3}
@@ -283,7 +283,7 @@ def test_explore_temperature_from_starts_the_softening_at_that_episode():
 def test_count_bonus_draws_the_seldom_tried_actions_more_often():
     """robust.count_bonus = kappa draws training actions from softmax(log pi + kappa /
     sqrt(1 + N)), N the agent's own moves per (lattice cell, action), counted as it observes."""
-    from uavtl_cli.agents.robust import count_boosted
+    from uavtl_cli.agents.exploration import count_boosted
 
     p = np.array([0.94, 0.03, 0.02, 0.01])
     same = count_boosted(p, np.array([7, 7, 7, 7]), 3.0)

@@ -175,13 +175,12 @@ def test_without_acting_ahead_the_action_comes_from_the_stepped_policy(world):  
     """robust.act_ahead = false restores the earlier order: nothing is drawn ahead, each action
     comes from the policy after the previous update's step, and both modes still agree."""
     w, _ = world
-    agents = [_filled_agent(w, mode) for mode in ("off", "on")]
+    # the switch is read when the agent is made; the filling episodes make no updates, so
+    # acting ahead or not changes nothing in them
+    agents = [_filled_agent(w, mode, act_ahead=False) for mode in ("off", "on")]
     for agent in agents:
-        agent.cfg = {
-            **agent.cfg,
-            "learning_starts": 1,
-            "robust": {**agent.cfg["robust"], "act_ahead": False},
-        }
+        assert agent.switches.act_ahead is False
+        agent.cfg = {**agent.cfg, "learning_starts": 1}
     obs = np.array([0.21, 0.37], np.float32)
     for step in range(40):
         nxt = np.clip(obs + np.float32(0.01) * (step % 3 - 1), 0.0, 1.0).astype(np.float32)
@@ -274,7 +273,7 @@ def test_auto_keeps_the_policy_in_process_with_several_torch_threads(world):  # 
 
 def test_the_environment_overrides_auto_only(world, monkeypatch):  # noqa: F811
     """A sweep that runs one job per core turns auto off (reproduce's workers set it)."""
-    from uavtl_cli.agents.robust import POLICY_PROCESS_ENV
+    from uavtl_cli.config.training import POLICY_PROCESS_ENV
     from uavtl_cli.reproduce.jobs import single_threaded
 
     w, _ = world

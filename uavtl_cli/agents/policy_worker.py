@@ -99,6 +99,33 @@ class PolicyProcessError(UavtlError):
     its last checkpoint, with ``policy_process: false`` if it keeps happening."""
 
 
+# "auto" gives the policy step its own process only for runs long enough to repay its start
+# (a few seconds to spawn it and import torch) and where a second core exists.
+POLICY_PROCESS_MIN_EPISODES = 1000
+
+
+def wants_policy_process(cfg: dict, device: torch.device) -> bool:
+    """``policy_process``: true, false, or null (auto): on for a CPU run of at least
+    POLICY_PROCESS_MIN_EPISODES episodes with one torch thread (the training default; the
+    child uses the parent's count, and idle OpenMP threads of two processes spin against
+    each other) on a machine with two or more usable cores, unless POLICY_PROCESS_ENV says
+    otherwise. It changes the speed only: the weights are the same either way."""
+    from uavtl_cli.config.training import POLICY_PROCESS_ENV  # not needed by the child
+
+    mode = cfg.get("policy_process")  # runs made before the key: auto
+    if mode is False or device.type != "cpu":
+        return False
+    if mode is True:
+        return True
+    if os.environ.get(POLICY_PROCESS_ENV) in ("0", "1"):
+        return os.environ[POLICY_PROCESS_ENV] == "1"
+    return (
+        len(os.sched_getaffinity(0)) >= 2
+        and torch.get_num_threads() == 1
+        and cfg["episodes"] >= POLICY_PROCESS_MIN_EPISODES
+    )
+
+
 def serve(conn: Connection) -> None:
     """The child's loop: a setup message, then one reply per request."""
     from uavtl_cli.agents.networks import PolicyNetwork, distillation_loss

@@ -31,12 +31,10 @@ that still explores).
 from __future__ import annotations
 
 import copy
-import os
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
@@ -46,6 +44,8 @@ from uavtl_cli.agents.experience_model import (
     lattice_cells,
     lattice_side,
 )
+from uavtl_cli.agents.exploration import count_boosted, softened
+from uavtl_cli.agents.initial_fits import fit_cost_prior, fit_distance_seeking
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -53,17 +53,17 @@ from uavtl_cli.agents.networks import (
     distillation_loss,
     linear_schedule,
 )
-from uavtl_cli.agents.policy_worker import PolicyProcessError, PolicyWorker
+from uavtl_cli.agents.policy_worker import (
+    PolicyProcessError,
+    PolicyWorker,
+    wants_policy_process,
+)
 from uavtl_cli.agents.replay import Batch
+from uavtl_cli.agents.robust_switches import RobustSwitches
 from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
 from uavtl_cli.agents.trace_cut import find_cost_cuts
-from uavtl_cli.config.training import POLICY_PROCESS_ENV
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.policies.yardsticks import greedy_actions
-
-# "auto" gives the policy step its own process only for runs long enough to repay its start
-# (a few seconds to spawn it and import torch) and where a second core exists.
-POLICY_PROCESS_MIN_EPISODES = 1000
 
 
 @dataclass
@@ -76,31 +76,13 @@ class Prefetch:
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
 
 
-def count_boosted(p: np.ndarray, counts: np.ndarray, bonus: float) -> np.ndarray:
-    """softmax(log p + bonus / sqrt(1 + N(a))): the policy with the actions it has taken least
-    often from this place drawn more often (a count-based optimism in the behaviour only, as
-    UCB draws it; an action that pi_hat gives probability 0 keeps it)."""
-    with np.errstate(divide="ignore"):
-        logits = np.log(p) + bonus / np.sqrt(1.0 + counts)
-    q = np.exp(logits - logits.max())
-    return q / q.sum()
-
-
-def softened(p: np.ndarray, temperature: float) -> np.ndarray:
-    """softmax(log p / T), i.e. the policy at temperature T, from its probabilities (an action
-    that pi_hat gives probability 0 keeps it)."""
-    with np.errstate(divide="ignore"):
-        logits = np.log(p) / temperature
-    q = np.exp(logits - logits.max())
-    return q / q.sum()
-
-
 class RobustDDQN(Agent):
     algo = "robust"
     network_names = ("q_c", "q_d", "policy")
     optimizer_names = ("q_opt", "policy_opt")
 
     def __init__(self, cfg: dict, world, device: str = "cpu"):
+        self.switches = RobustSwitches.of(cfg["robust"])
         super().__init__(cfg, world, device)
         rc = cfg["robust"]
         octaves = cfg["position_octaves"]
@@ -114,7 +96,7 @@ class RobustDDQN(Agent):
         self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], fused=True)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], fused=True)
         self.prior = FreeSpacePrior(
-            world, cfg["discount"], self.observe_time, self.timeout_cost
+            world, cfg["discount"], self.observe_time, self.switches.timeout_cost
         )  # Q_C's residual base
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
         self.eps = 0.0
@@ -126,21 +108,21 @@ class RobustDDQN(Agent):
         # the agent's own training moves per (lattice cell, action), for robust.count_bonus and
         # robust.cost_bonus: cells of one move from the area's size and the step, the geometry
         self.visit_counts: np.ndarray | None = None
-        if self.count_bonus > 0 or self.cost_bonus > 0:
+        if self.switches.count_bonus > 0 or self.switches.cost_bonus > 0:
             side = lattice_side(world)
             self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
         # robust.model_share: transitions of untried moves from what the agent has seen
         self.model: ExperienceModel | None = None
-        if self.model_share > 0:
+        if self.switches.model_share > 0:
             check_model_world(world)
             self.model = ExperienceModel(
-                world, self.failure_cost, self.replay.gamma_d, cfg["discount"]
+                world, self.switches.failure_cost, self.replay.gamma_d, cfg["discount"]
             )
         if rc["init_steps"] > 0:
-            self.fit_distance_seeking(rc["init_steps"], rc["init_temperature_m"])
+            fit_distance_seeking(self, rc["init_steps"], rc["init_temperature_m"])
         if rc["q_prior_steps"] > 0:
-            self.fit_cost_prior(rc["q_prior_steps"])
-        if self.twin_constraint:
+            fit_cost_prior(self, rc["q_prior_steps"])
+        if self.switches.twin_constraint:
             # Made last, so that a run without it draws every other weight as before.
             self.q_d2 = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(
                 self.device
@@ -150,44 +132,8 @@ class RobustDDQN(Agent):
         self.q_c_target = copy.deepcopy(self.q_c)
         self.q_d_target = copy.deepcopy(self.q_d)
         self.policy_target = copy.deepcopy(self.policy)
-        if self.twin_constraint:
+        if self.switches.twin_constraint:
             self.q_d2_target = copy.deepcopy(self.q_d2)
-
-    @property
-    def act_ahead(self) -> bool:
-        # configs made before the key existed: the order of the code of then (ahead)
-        return bool(self.cfg["robust"].get("act_ahead", True))
-
-    @property
-    def failure_cost(self) -> float:
-        # configs made before the key existed priced failures only in the constraint
-        return float(self.cfg["robust"].get("failure_cost", 0.0))
-
-    @property
-    def timeout_cost(self) -> float:
-        # configs made before the key existed: no terminal cost
-        return float(self.cfg["robust"].get("timeout_cost", 0.0))
-
-    @property
-    def straight_share(self) -> float:
-        # configs made before the key existed drew every training move from pi_hat
-        return float(self.cfg["robust"].get("straight_share", 0.0))
-
-    @property
-    def count_bonus(self) -> float:
-        return float(self.cfg["robust"].get("count_bonus", 0.0))  # older configs: none
-
-    @property
-    def cost_bonus(self) -> float:
-        return float(self.cfg["robust"].get("cost_bonus", 0.0))  # older configs: none
-
-    @property
-    def model_share(self) -> float:
-        return float(self.cfg["robust"].get("model_share", 0.0))  # older configs: none
-
-    @property
-    def cost_trace_cut(self) -> float | None:
-        return self.cfg["robust"].get("cost_trace_cut")  # older configs: uncut targets
 
     def cut_cost_targets(self, b: Batch, y_c: torch.Tensor) -> torch.Tensor:
         """``y_c`` with the rows whose window left the cost-greedy policy cut there
@@ -196,7 +142,7 @@ class RobustDDQN(Agent):
         cut = find_cost_cuts(
             self.replay.continuations(b.idx),
             self.cost_values,
-            self.cost_trace_cut,
+            self.switches.cost_trace_cut,
             gamma,
         )
         if cut.rows.size == 0:
@@ -227,14 +173,16 @@ class RobustDDQN(Agent):
     def model_rows(self) -> int:
         """The most experience-model rows a minibatch carries (fewer where the model has
         not measured enough of the drawn moves)."""
-        return round(self.model_share * self.cfg["batch_size"]) if self.model is not None else 0
+        if self.model is None:
+            return 0
+        return round(self.switches.model_share * self.cfg["batch_size"])
 
     def cost_bonus_now(self) -> float:
         """beta of this episode: robust.cost_bonus annealed linearly to 0 at the episode
         robust.cost_bonus_until x episodes. The bonus is part of each stored n-step cost, so
         Q_C learns the true cost again once the replay holds only moves made after that."""
         until = self.cfg["robust"]["cost_bonus_until"]
-        return linear_schedule(self.cost_bonus, 0.0, until, self.progress())
+        return linear_schedule(self.switches.cost_bonus, 0.0, until, self.progress())
 
     def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
         """The lattice cell (one move wide) of an observation, for the visit counts."""
@@ -243,18 +191,13 @@ class RobustDDQN(Agent):
         )
         return int(ix[0]), int(iy[0])
 
-    @property
-    def twin_constraint(self) -> bool:
-        # configs made before the key existed trained one Q_D
-        return bool(self.cfg["robust"].get("twin_constraint", False))
-
     def constraint_q(self, features: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Q_D(s, .) as the constraint sees it: one network, or the larger of the twins (an
         LP that minimises cost under a Q_D bound favours the actions whose Q_D is too low;
         two estimates err low at the same action less often)."""
         q_d = self.q_d_target if target else self.q_d
         q = q_d.head(features)
-        if self.twin_constraint:
+        if self.switches.twin_constraint:
             q_d2 = self.q_d2_target if target else self.q_d2
             q = torch.maximum(q, q_d2.head(features))
         return q
@@ -264,36 +207,6 @@ class RobustDDQN(Agent):
         # shares the cost's discount alpha (spec 9). The default 1.0 is the paper's eq. 9.
         gamma_d = self.cfg["robust"].get("constraint_discount")
         return self.cfg["discount"] if gamma_d is None else gamma_d
-
-    # -- initialisation ------------------------------------------------------------------
-    def distance_seeking_probs(self, pos_m: np.ndarray, temperature_m: float) -> np.ndarray:
-        """pi(a|q) ~ exp(-(|q'_a - q_F| - min_a |q'_a - q_F|) / T) for the moves' targets q'."""
-        w = self.world
-        nxt = pos_m[:, None, :] + w.step_m * w.moves[None, :, :]
-        dist = np.hypot(nxt[..., 0] - w.goal_m[0], nxt[..., 1] - w.goal_m[1])
-        logits = -(dist - dist.min(axis=1, keepdims=True)) / temperature_m
-        p = np.exp(logits)
-        return p / p.sum(axis=1, keepdims=True)
-
-    def fit_distance_seeking(self, steps: int, temperature_m: float, batch: int = 256) -> None:
-        opt = torch.optim.Adam(self.policy.parameters(), lr=1e-3)
-        area = self.world.area_m
-        for _ in range(steps):
-            pos = self.rng.uniform(0.0, area, (batch, 2))
-            target = self.tensor(self.distance_seeking_probs(pos, temperature_m))
-            logp = torch.log_softmax(self.policy(self.tensor(self.random_features(pos))), dim=1)
-            loss = -(target * logp).sum(dim=1).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-
-    def random_features(self, pos_m: np.ndarray) -> np.ndarray:
-        """Network inputs at ``pos_m`` for the initial fits: with ``observe_time`` a uniform
-        clock, so the fit holds at every step (no draw otherwise: the same runs as before)."""
-        obs = pos_m / self.world.area_m
-        if not self.observe_time:
-            return obs
-        return self.features(obs, self.rng.integers(0, self.world.max_steps, len(pos_m)))
 
     def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
         """The residual part of Q_C: the free-space cost-to-go when ``q_c_residual``, else 0."""
@@ -311,21 +224,6 @@ class RobustDDQN(Agent):
         net = self.q_c_target if target else self.q_c
         q = net(obs) if features is None else net.head(features)
         return q + (self.cost_prior(obs) if prior is None else prior)
-
-    def fit_cost_prior(self, steps: int, batch: int = 256) -> None:
-        opt = torch.optim.Adam(self.q_c.parameters(), lr=1e-3)
-        area = self.world.area_m
-        for _ in range(steps):
-            pos = self.rng.uniform(0.0, area, (batch, 2))
-            x = self.random_features(pos)
-            if self.timeout_cost > 0:
-                target = self.tensor(self.prior.cost_at(x))
-            else:  # as before the option existed (the same draws and targets)
-                target = self.tensor(self.prior.cost(pos, self.prior.steps_left(x)))
-            loss = F.mse_loss(self.q_c(self.tensor(x)), target)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
 
     # -- acting --------------------------------------------------------------------------
     def begin_episode(self, obs: np.ndarray) -> None:
@@ -356,16 +254,16 @@ class RobustDDQN(Agent):
                 probs = self.policy.probs(self.tensor(obs[None]))
         # after pi_hat is read (the act-ahead reply is consumed either way, so the exchange with
         # the policy process stays in order)
-        share = self.straight_share
+        share = self.switches.straight_share
         if share > 0.0 and self.rng.random() < share:
             return self.straight_move(obs)
         p = probs[0].cpu().numpy().astype(np.float64)
         temperature = self.explore_temperature()
         if temperature != 1.0:
             p = softened(p, temperature)
-        if self.count_bonus > 0:
+        if self.switches.count_bonus > 0:
             ix, iy = self.visit_cell(obs)
-            p = count_boosted(p, self.visit_counts[ix, iy], self.count_bonus)
+            p = count_boosted(p, self.visit_counts[ix, iy], self.switches.count_bonus)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
 
     def straight_move(self, obs: np.ndarray) -> int:
@@ -377,10 +275,9 @@ class RobustDDQN(Agent):
     def explore_temperature(self) -> float:
         """T_e of this episode: 1 (draw from pi_hat) before robust.explore_temperature_from,
         so the exploration can start only once distillation has made pi_hat sharp."""
-        rc = self.cfg["robust"]
-        if self.episode < rc.get("explore_temperature_from", 0):  # older configs: from 0
+        if self.episode < self.switches.explore_temperature_from:
             return 1.0
-        return rc.get("explore_temperature", 1.0)  # older configs: 1
+        return self.switches.explore_temperature
 
     def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:
         """pi_hat(.|obs) as the latest update computed it ahead, before its policy step (so
@@ -398,19 +295,21 @@ class RobustDDQN(Agent):
         # the update this step triggers acts ahead at next_obs and draws the next batch early,
         # unless the episode ends here (target copies, evaluations and checkpoints come first)
         # or the config keeps the earlier order
-        ahead = self.act_ahead and not (terminated or truncated)
+        ahead = self.switches.act_ahead and not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
         if self.model is not None:  # every training move, the teacher's advice too
             self.model.record(obs, action, constraint, next_obs)
-        cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
+        # Q_C prices the failures too (lambda)
+        cost = cost + self.switches.failure_cost * constraint
         if self.visit_counts is not None:  # every training move, the teacher's advice too
             ix, iy = self.visit_cell(obs)
-            if self.cost_bonus > 0:  # optimism that the targets carry back along the routes
+            # optimism that the targets carry back along the routes
+            if self.switches.cost_bonus > 0:
                 cost = cost - self.cost_bonus_now() / np.sqrt(
                     1.0 + self.visit_counts[ix, iy, int(action)]
                 )
             self.visit_counts[ix, iy, int(action)] += 1
-        if self.timeout_cost > 0 and truncated and not terminated:
+        if self.switches.timeout_cost > 0 and truncated and not terminated:
             cost = cost + self.prior.timeout_terminal_cost(next_obs)  # not arriving has a price
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
@@ -431,9 +330,13 @@ class RobustDDQN(Agent):
         it: computed here, or started in the policy process."""
         b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
         if self.model is not None:
-            steps = int(self.cfg["robust"].get("model_steps", 1))  # older configs: one step
             b = self.model.augment(
-                b, self.model_rows(), self.replay, self.rng, steps, self.cost_greedy_moves
+                b,
+                self.model_rows(),
+                self.replay,
+                self.rng,
+                self.switches.model_steps,
+                self.cost_greedy_moves,
             )
         both = self.tensor(np.concatenate([b.obs, b.next_obs]))
         with torch.no_grad():
@@ -466,7 +369,7 @@ class RobustDDQN(Agent):
         q_c_both = self.cost_q(both, prior=prior, features=feat)
         q_d_both = self.q_d.head(feat)
         q_c_all, q_d_all = q_c_both[:n], q_d_both[:n]
-        if self.twin_constraint:
+        if self.switches.twin_constraint:
             q_d2_all = self.q_d2.head(f_obs)
             with torch.no_grad():
                 q_d_lp = torch.maximum(q_d_both, self.q_d2.head(feat))
@@ -488,13 +391,13 @@ class RobustDDQN(Agent):
             q_c_next_target = self.cost_q(both[n:], target=True, prior=prior_next, features=f_nxt)
             q_d_next_target = self.constraint_q(f_nxt, target=True)
             y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
-            if self.cost_trace_cut is not None:
+            if self.switches.cost_trace_cut is not None:
                 y_c = self.cut_cost_targets(b, y_c)
             y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
         delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
         delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
         sq_d, td_d = delta_d**2, delta_d.abs()
-        if self.twin_constraint:
+        if self.switches.twin_constraint:
             delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
             sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
         q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
@@ -540,23 +443,8 @@ class RobustDDQN(Agent):
 
     # -- the policy step's process (agents/policy_worker.py) -------------------------------
     def wants_policy_process(self) -> bool:
-        """``policy_process``: true, false, or null (auto): on for a CPU run of at least
-        POLICY_PROCESS_MIN_EPISODES episodes with one torch thread (the training default; the
-        child uses the parent's count, and idle OpenMP threads of two processes spin against
-        each other) on a machine with two or more usable cores, unless POLICY_PROCESS_ENV says
-        otherwise. It changes the speed only: the weights are the same either way."""
-        mode = self.cfg.get("policy_process")  # runs made before the key: auto
-        if mode is False or self.device.type != "cpu":
-            return False
-        if mode is True:
-            return True
-        if os.environ.get(POLICY_PROCESS_ENV) in ("0", "1"):
-            return os.environ[POLICY_PROCESS_ENV] == "1"
-        return (
-            len(os.sched_getaffinity(0)) >= 2
-            and torch.get_num_threads() == 1
-            and self.cfg["episodes"] >= POLICY_PROCESS_MIN_EPISODES
-        )
+        """Whether this run's policy step gets its own process (see policy_worker.py)."""
+        return wants_policy_process(self.cfg, self.device)
 
     def _policy_worker(self, features: torch.Tensor) -> PolicyWorker | None:
         """The policy process for an update on ``features`` (s and s'), started on first use."""
@@ -609,7 +497,7 @@ class RobustDDQN(Agent):
         end = rc.get(f"{key}_end")
         if end is None:
             return
-        if rc.get("lr_schedule", "linear") == "cosine":
+        if self.switches.lr_schedule == "cosine":
             lr = cosine_schedule(rc[key], end, self.progress())
         else:
             lr = linear_schedule(rc[key], end, 1.0, self.progress())
@@ -626,7 +514,7 @@ class RobustDDQN(Agent):
         if self.episode % rc["q_target_every"] == 0:
             self.q_c_target.load_state_dict(self.q_c.state_dict())
             self.q_d_target.load_state_dict(self.q_d.state_dict())
-            if self.twin_constraint:
+            if self.switches.twin_constraint:
                 self.q_d2_target.load_state_dict(self.q_d2.state_dict())
 
     def extra_counters(self) -> dict:
