@@ -19,7 +19,8 @@ from uavtl_cli.report.build import default_out, write_report
 from uavtl_cli.report.claims import claim_rows, time_point_met
 from uavtl_cli.report.collect import collect_runs, default_d_th
 from uavtl_cli.report.figures import FIGURES, aggregate_curves, failure_bars, moving_average
-from uavtl_cli.report.tables import TABLES, cell, latex, transfer_columns, transfer_rows
+from uavtl_cli.report.formats import cell, latex
+from uavtl_cli.report.tables import TABLES, transfer_columns, transfer_rows
 from uavtl_cli.training.runs import RunDir
 
 FIXTURE_FIGURES = [n for n in FIGURES if n != "fig6_radio_maps_highrise"]

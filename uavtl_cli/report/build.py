@@ -17,6 +17,7 @@ from uavtl_cli.io import atomic_write_text
 from uavtl_cli.report import figures as F
 from uavtl_cli.report import tables as T
 from uavtl_cli.report.collect import RunInfo, Skip, collect_runs, default_d_th
+from uavtl_cli.report.formats import write_table
 
 TABLE_SUFFIXES = (".md", ".csv", ".tex", ".json")
 
@@ -108,7 +109,7 @@ def _final_table(runs: list[RunInfo], tab_dir: Path) -> dict:
     rows = T.final_success_rows(runs)
     if not rows:
         return {"final_success": "no finished run (every run lacks final_eval.json)"}
-    paths = T.write_table(
+    paths = write_table(
         rows, T.FINAL_COLUMNS, tab_dir, "final_success", "Final success (mean ± SD over seeds)"
     )
     return {"final_success": paths}
@@ -122,7 +123,7 @@ def _claims_table(runs: list[RunInfo], transfer: tuple | str, tab_dir: Path, d_t
     if not rows:
         return {"claims": "no pair of robust and dueling teachers and no transfer run"}
     caption = "The paper's claims: the evidence and whether each holds here"
-    return {"claims": T.write_table(rows, CLAIM_COLUMNS, tab_dir, "claims", caption)}
+    return {"claims": write_table(rows, CLAIM_COLUMNS, tab_dir, "claims", caption)}
 
 
 def _transfer_tables(transfer: tuple | str, tab_dir: Path) -> dict:
@@ -130,7 +131,7 @@ def _transfer_tables(transfer: tuple | str, tab_dir: Path) -> dict:
         return {"transfer_metrics": transfer, "transfer_pairs": transfer}
     pairs, summary = transfer
     return {
-        "transfer_metrics": T.write_table(
+        "transfer_metrics": write_table(
             summary,
             T.transfer_columns(summary, per_seed=False),
             tab_dir,
@@ -138,7 +139,7 @@ def _transfer_tables(transfer: tuple | str, tab_dir: Path) -> dict:
             f"Transfer metrics against scratch (threshold {T.TRANSFER_THRESHOLD}), "
             "mean ± SD over seeds",
         ),
-        "transfer_pairs": T.write_table(
+        "transfer_pairs": write_table(
             pairs,
             T.transfer_columns(pairs, per_seed=True),
             tab_dir,
@@ -154,7 +155,7 @@ def _ablation_table(runs: list[RunInfo], tab_dir: Path, notes: list[str]) -> dic
     except Skip as exc:
         return {"ablations": str(exc)}
     return {
-        "ablations": T.write_table(
+        "ablations": write_table(
             rows, T.ABLATION_COLUMNS, tab_dir, "ablations", "Transfer ablations (final success)"
         )
     }

@@ -15,7 +15,8 @@ from collections.abc import Callable, Sequence
 
 from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
 from uavtl_cli.report.collect import FULL
-from uavtl_cli.report.tables import TRANSFER_GROUP_IDS, with_bound
+from uavtl_cli.report.formats import with_bound
+from uavtl_cli.report.tables import TRANSFER_GROUP_IDS
 
 TIME_RATIO_BAR = 5.0  # issue 5: the transferred learner needs <= 1/5 of scratch's episodes
 ASYMPTOTE_SLACK = 0.02  # issue 5: final transferred success >= scratch final - 0.02
