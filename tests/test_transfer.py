@@ -6,7 +6,6 @@ from __future__ import annotations
 import copy
 import csv
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -460,9 +459,9 @@ def test_dueling_learner_fine_tunes_at_a_fifth_of_the_teachers_rate():
 
 def test_robust_learner_keeps_its_teachers_trace_cut_unless_its_config_sets_one():
     """The cut is a training option, not architecture: a learner inherits its teacher's value
-    (an older teacher's config without the key means no cut, as RobustDDQN reads it), and a
+    (an older teacher's config without the key means no cut, as the agent reads it), and a
     --config value wins, so an uncut teacher's learner can be given the current default."""
-    from uavtl_cli.agents.robust import RobustDDQN
+    from uavtl_cli.agents.robust_switches import RobustSwitches
 
     robust = resolve_training({**SMALL, "algo": "robust"})
     assert robust["robust"]["cost_trace_cut"] == 0.5  # the default since 2026-12-23
@@ -471,8 +470,8 @@ def test_robust_learner_keeps_its_teachers_trace_cut_unless_its_config_sets_one(
     del old["robust"]["cost_trace_cut"]
     inherited = learner_config(old, {}, True)
     assert "cost_trace_cut" not in inherited["robust"]
-    assert RobustDDQN.cost_trace_cut.fget(SimpleNamespace(cfg=inherited)) is None
-    assert RobustDDQN.cost_trace_cut.fget(SimpleNamespace(cfg=robust)) == 0.5
+    assert RobustSwitches.of(inherited["robust"]).cost_trace_cut is None
+    assert RobustSwitches.of(robust["robust"]).cost_trace_cut == 0.5
     given = learner_config(old, {}, True, config_data={"robust": {"cost_trace_cut": 0.25}})
     assert given["robust"]["cost_trace_cut"] == 0.25
     assert "cost_trace_cut" not in old["robust"]  # the teacher's config is not modified
