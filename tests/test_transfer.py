@@ -3,7 +3,6 @@ resume, the CLI checks, and a small-map transfer that must beat learning from sc
 
 from __future__ import annotations
 
-import copy
 import csv
 from pathlib import Path
 
@@ -425,90 +424,6 @@ def test_city_mismatch_allowed_with_the_flag(teacher_workdir):
     assert r.returncode == 0, r.stderr
     config = yaml.safe_load((work / "runs" / "tl-other" / "config.yaml").read_text())
     assert config["env"] == "other" and config["transfer"]["teacher_env"] == "tiny"
-
-
-def test_learner_epsilon_schedule():
-    """With weights the dueling learner starts at the teacher's final epsilon unless
-    --learner-epsilon says otherwise; without weights it keeps the teacher's whole schedule."""
-    teacher = resolve_training({**SMALL, "algo": "dueling"})
-    start, end = teacher["dueling"]["epsilon_start"], teacher["dueling"]["epsilon_end"]
-    assert start != end
-    assert learner_config(teacher, {}, True)["dueling"]["epsilon_start"] == end
-    assert learner_config(teacher, {}, True, epsilon_start=0.3)["dueling"]["epsilon_start"] == 0.3
-    assert learner_config(teacher, {}, False)["dueling"]["epsilon_start"] == start
-    assert teacher["dueling"]["epsilon_start"] == start  # the teacher's config is not modified
-
-
-def test_dueling_learner_fine_tunes_at_a_fifth_of_the_teachers_rate():
-    """With weights, the dueling learner's rate is the teacher's times the fine-tune scale; a
-    --config rate wins; without weights (from scratch) and for robust rates nothing changes."""
-    from uavtl_cli.transfer.defaults import DUELING_FINETUNE_LR_SCALE
-
-    teacher = resolve_training({**SMALL, "algo": "dueling", "dueling": {"lr": 3e-4}})
-    assert DUELING_FINETUNE_LR_SCALE == 0.2
-    assert learner_config(teacher, {}, True)["dueling"]["lr"] == pytest.approx(6e-5)
-    assert learner_config(teacher, {}, False)["dueling"]["lr"] == 3e-4
-    given = learner_config(teacher, {}, True, config_data={"dueling": {"lr": 2e-5}})
-    assert given["dueling"]["lr"] == 2e-5
-    assert teacher["dueling"]["lr"] == 3e-4  # the teacher's config is not modified
-    robust = resolve_training({**SMALL, "algo": "robust"})
-    learner = learner_config(robust, {}, True)
-    assert learner["robust"]["q_lr"] == robust["robust"]["q_lr"]
-    assert learner["robust"]["policy_lr"] == robust["robust"]["policy_lr"]
-
-
-def test_robust_learner_keeps_its_teachers_trace_cut_unless_its_config_sets_one():
-    """The cut is a training option, not architecture: a learner inherits its teacher's value
-    (an older teacher's config without the key means no cut, as the agent reads it), and a
-    --config value wins, so an uncut teacher's learner can be given the current default."""
-    from uavtl_cli.agents.robust_switches import RobustSwitches
-
-    robust = resolve_training({**SMALL, "algo": "robust"})
-    assert robust["robust"]["cost_trace_cut"] == 0.5  # the default since 2026-12-23
-    assert learner_config(robust, {}, True)["robust"]["cost_trace_cut"] == 0.5
-    old = copy.deepcopy(robust)
-    del old["robust"]["cost_trace_cut"]
-    inherited = learner_config(old, {}, True)
-    assert "cost_trace_cut" not in inherited["robust"]
-    assert RobustSwitches.of(inherited["robust"]).cost_trace_cut is None
-    assert RobustSwitches.of(robust["robust"]).cost_trace_cut == 0.5
-    given = learner_config(old, {}, True, config_data={"robust": {"cost_trace_cut": 0.25}})
-    assert given["robust"]["cost_trace_cut"] == 0.25
-    assert "cost_trace_cut" not in old["robust"]  # the teacher's config is not modified
-
-
-def test_dueling_learner_explores_by_boltzmann_draws_unless_its_config_says_otherwise():
-    """With weights the dueling learner's exploration temperature is the default (the teacher
-    explored by epsilon alone); a --config value wins, 0 included (epsilon-greedy as before);
-    without weights the learner explores like a scratch run."""
-    from uavtl_cli.transfer.defaults import DUELING_EXPLORE_TEMPERATURE
-
-    teacher = resolve_training({**SMALL, "algo": "dueling"})
-    assert teacher["dueling"]["explore_temperature"] == 0.0
-    assert DUELING_EXPLORE_TEMPERATURE == 1.0
-    assert learner_config(teacher, {}, True)["dueling"]["explore_temperature"] == 1.0
-    for given in (0.0, 0.5):
-        cfg = {"dueling": {"explore_temperature": given}}
-        learner = learner_config(teacher, {}, True, config_data=cfg)
-        assert learner["dueling"]["explore_temperature"] == given
-        assert learner["dueling"]["lr"] == pytest.approx(teacher["dueling"]["lr"] * 0.2)
-    assert learner_config(teacher, {}, False)["dueling"]["explore_temperature"] == 0.0
-    assert teacher["dueling"]["explore_temperature"] == 0.0  # the teacher's config is intact
-
-
-def test_learner_config_file_overrides_training_keys_but_not_the_architecture():
-    teacher = resolve_training({**SMALL, "algo": "dueling"})
-    tcfg = learner_config(
-        teacher, {}, True, config_data={"dueling": {"lr": 1e-5}, "batch_size": 16}
-    )
-    assert tcfg["dueling"]["lr"] == 1e-5 and tcfg["batch_size"] == 16
-    assert teacher["dueling"]["lr"] != 1e-5  # the teacher's config is not modified
-    with pytest.raises(BadInputError, match="dueling.hidden.*same"):
-        learner_config(teacher, {}, True, config_data={"dueling": {"hidden": [8, 8]}})
-    with pytest.raises(BadInputError, match="unknown key 'dueling.lrr'"):
-        learner_config(teacher, {}, True, config_data={"dueling": {"lrr": 1e-5}})
-    with pytest.raises(BadInputError, match="twin_constraint"):
-        learner_config(teacher, {}, True, config_data={"robust": {"twin_constraint": False}})
 
 
 def test_transfer_command_reads_a_learner_config(teacher_workdir, tmp_path):

@@ -1,0 +1,97 @@
+"""``uavtl report``'s figure 6 (the radio maps beside a teacher's flights) from one real, tiny
+training run: the mmWave panel's choice of run, run paths given relative to runs/, and a run
+outside any work directory."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.cli_helpers import run_uavtl
+from tests.figure_checks import assert_figure
+from uavtl_cli.report.build import write_report
+from uavtl_cli.report.collect import collect_runs
+from uavtl_cli.training.runs import RunDir
+
+SCENARIO = {
+    "name": "highrise",  # a tiny city under the name figure 6 looks for
+    "area_m": 200.0,
+    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
+    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
+    "map": {"samples": 200},
+    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
+    "evaluation": {"episodes": 40},
+}
+SMALL = {
+    "algo": "robust",
+    "episodes": 6,
+    "checkpoint_every": 6,
+    "eval_every": 3,
+    "eval_starts": 8,
+    "final_eval_episodes": 10,
+    "learning_starts": 40,
+    "n_step": 3,
+    "batch_size": 16,
+    "robust": {
+        "q_hidden": [16, 16],
+        "policy_hidden": [32, 16],
+        "init_steps": 20,
+        "replay_size": 2000,
+    },
+}
+
+
+def test_figure_6_from_a_real_run(tmp_path):
+    from uavtl_cli.config.scenario import resolve
+    from uavtl_cli.config.training import resolve_training
+    from uavtl_cli.training.api import run_training
+
+    work = tmp_path / "w"
+    teacher = RunDir(work / "runs" / "t")
+    run_training(
+        teacher,
+        resolve(SCENARIO, "test"),
+        resolve_training(SMALL, "test"),
+        "sub6",
+        "cpu",
+        True,
+        False,
+    )
+    result = write_report([work], work / "report", quiet=True)
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    assert any("teacher t flown at mmwave" in n for n in result["notes"])
+    # a (copied) mmwave transfer run is preferred for the mmwave panel
+    shutil.copytree(teacher.root, work / "runs" / "tl")
+    cfg_path = work / "runs" / "tl" / "config.yaml"
+    cfg = yaml.safe_load(cfg_path.read_text())
+    cfg["band"] = "mmwave"
+    cfg["transfer"] = {
+        "teacher": "t",
+        "teacher_algo": "robust",
+        "weights": True,
+        "advice": True,
+        "prefill": True,
+    }
+    cfg_path.write_text(yaml.safe_dump(cfg))
+    result = write_report([work], work / "report", quiet=True)
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    assert not any("flown at mmwave" in n for n in result["notes"])
+    # runs named by relative paths from inside runs/ still live in the work directory
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(work / "runs")
+        infos, workdirs, _ = collect_runs([Path("t"), Path("tl")])
+        assert [i.workdir for i in infos] == [work.resolve()] * 2
+        assert collect_runs([Path(".")])[1] == [work.resolve()]
+        result = write_report([Path("t"), Path("tl")], tmp_path / "rel", quiet=True)
+    assert "fig6_radio_maps_highrise" not in result["skipped"]
+    assert_figure(result["figures"]["fig6_radio_maps_highrise"])
+    # a run outside any work directory finds its city map in the --workdir the user names
+    loose = tmp_path / "loose" / "t"
+    shutil.copytree(teacher.root, loose)
+    res = run_uavtl("report", str(loose), "--out", str(tmp_path / "loose-report"), workdir=work)
+    assert res.returncode == 0, res.stderr
+    assert "skipped fig6" not in res.stdout, res.stdout
+    assert_figure(tmp_path / "loose-report" / "figures" / "fig6_radio_maps_highrise.png")
