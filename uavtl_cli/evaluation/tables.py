@@ -5,9 +5,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from uavtl_cli.io import atomic_write_text
+
+CellText = Callable[[dict, str, str], str]  # (row, key, format) -> the cell's text
 
 # (key, header, format) of the columns shown in every table format.
 COLUMNS = [
@@ -50,13 +53,19 @@ def rich_table(rows: list[dict], title: str):
     return table
 
 
-def markdown_table(rows: list[dict]) -> str:
+def pipe_table(rows: list[dict], columns: list[tuple[str, str, str]], text: CellText) -> str:
+    """A Markdown table of ``(key, header, format)`` columns, each cell written by ``text``;
+    shared with the report's tables, which write their cells differently."""
     lines = [
-        "| " + " | ".join(h for _, h, _ in COLUMNS) + " |",
-        "|" + "|".join("---" for _ in COLUMNS) + "|",
+        "| " + " | ".join(h for _, h, _ in columns) + " |",
+        "|" + "|".join("---" for _ in columns) + "|",
     ]
-    lines += ["| " + " | ".join(_cell(r, k, f) for k, _, f in COLUMNS) + " |" for r in rows]
+    lines += ["| " + " | ".join(text(r, k, f) for k, _, f in columns) + " |" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+def markdown_table(rows: list[dict]) -> str:
+    return pipe_table(rows, COLUMNS, _cell)
 
 
 def _latex_escape(text: str) -> str:
@@ -73,17 +82,30 @@ def _latex_escape(text: str) -> str:
     return text
 
 
-def latex_table(rows: list[dict], caption: str = "Evaluation") -> str:
-    head = " & ".join(_latex_escape(h) for _, h, _ in COLUMNS)
+def tex_table(
+    rows: list[dict],
+    columns: list[tuple[str, str, str]],
+    text: CellText,
+    caption: str,
+    align: str,
+    escape: Callable[[str], str] = _latex_escape,
+) -> str:
+    """A booktabs LaTeX table of ``(key, header, format)`` columns, each cell written by
+    ``text`` and escaped by ``escape``; shared with the report's tables."""
+    head = " & ".join(escape(h) for _, h, _ in columns)
     body = "\n".join(
-        " & ".join(_latex_escape(_cell(r, k, f)) for k, _, f in COLUMNS) + r" \\" for r in rows
+        " & ".join(escape(text(r, k, f)) for k, _, f in columns) + r" \\" for r in rows
     )
     return (
         "\\begin{table}[t]\n\\centering\n\\small\n"
-        f"\\caption{{{_latex_escape(caption)}}}\n"
-        f"\\begin{{tabular}}{{{'l' * 4}{'r' * (len(COLUMNS) - 4)}}}\n\\toprule\n"
+        f"\\caption{{{escape(caption)}}}\n"
+        f"\\begin{{tabular}}{{{align}}}\n\\toprule\n"
         f"{head} \\\\\n\\midrule\n{body}\n\\bottomrule\n\\end{{tabular}}\n\\end{{table}}\n"
     )
+
+
+def latex_table(rows: list[dict], caption: str = "Evaluation") -> str:
+    return tex_table(rows, COLUMNS, _cell, caption, "l" * 4 + "r" * (len(COLUMNS) - 4))
 
 
 def csv_table(rows: list[dict]) -> str:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uavtl_cli.evaluation.tables import _latex_escape, csv_table
+from uavtl_cli.evaluation.tables import _latex_escape, csv_table, pipe_table, tex_table
 from uavtl_cli.io import atomic_write_text
 
 # (key, header, format) of a table column; a key ending in "*" is shown as mean ± SD of the
@@ -70,12 +70,7 @@ def with_bound(row: dict, key: str, text: str) -> str:
 
 
 def markdown(rows: list[dict], columns: list[Column]) -> str:
-    lines = [
-        "| " + " | ".join(h for _, h, _ in columns) + " |",
-        "|" + "|".join("---" for _ in columns) + "|",
-    ]
-    lines += ["| " + " | ".join(cell(r, k, f) for k, _, f in columns) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return pipe_table(rows, columns, cell)
 
 
 def _tex(text: str) -> str:
@@ -83,15 +78,8 @@ def _tex(text: str) -> str:
 
 
 def latex(rows: list[dict], columns: list[Column], caption: str) -> str:
-    head = " & ".join(_tex(h) for _, h, _ in columns)
-    body = "\n".join(" & ".join(_tex(cell(r, k, f)) for k, _, f in columns) + r" \\" for r in rows)
     align = "".join("l" if f == "{}" and not k.endswith("*") else "r" for k, _, f in columns)
-    return (
-        "\\begin{table}[t]\n\\centering\n\\small\n"
-        f"\\caption{{{_tex(caption)}}}\n"
-        f"\\begin{{tabular}}{{{align}}}\n\\toprule\n"
-        f"{head} \\\\\n\\midrule\n{body}\n\\bottomrule\n\\end{{tabular}}\n\\end{{table}}\n"
-    )
+    return tex_table(rows, columns, cell, caption, align, _tex)
 
 
 def write_table(
