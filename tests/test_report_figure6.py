@@ -12,19 +12,12 @@ import yaml
 
 from tests.cli_helpers import run_uavtl
 from tests.figure_checks import assert_figure
+from tests.worlds import TINY_SCENARIO
 from uavtl_cli.report.build import write_report
 from uavtl_cli.report.collect import collect_runs
 from uavtl_cli.training.runs import RunDir
 
-SCENARIO = {
-    "name": "highrise",  # a tiny city under the name figure 6 looks for
-    "area_m": 200.0,
-    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
-    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
-    "map": {"samples": 200},
-    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
-    "evaluation": {"episodes": 40},
-}
+SCENARIO = {**TINY_SCENARIO, "name": "highrise"}  # the name figure 6 looks for
 SMALL = {
     "algo": "robust",
     "episodes": 6,

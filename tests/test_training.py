@@ -17,6 +17,7 @@ import torch
 import yaml
 
 from tests.cli_helpers import cli_env, run_uavtl
+from tests.worlds import TINY_SCENARIO
 from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
@@ -26,15 +27,7 @@ from uavtl_cli.sim.world import world_from_city
 from uavtl_cli.training.loop import EPISODE_COLUMNS, Trainer, load_checkpoint
 from uavtl_cli.training.runs import RunDir, write_run_files
 
-SCENARIO = {
-    "name": "tiny",
-    "area_m": 200.0,
-    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
-    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
-    "map": {"samples": 200},
-    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
-    "evaluation": {"episodes": 40},
-}
+SCENARIO = TINY_SCENARIO
 SMALL = {
     "episodes": 14,
     "checkpoint_every": 5,

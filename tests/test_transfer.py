@@ -12,7 +12,7 @@ import torch
 import yaml
 
 from tests.cli_helpers import run_uavtl
-from tests.worlds import make_world
+from tests.worlds import TINY_SCENARIO, make_world
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.loop import Trainer, make_agent
@@ -333,15 +333,7 @@ def test_transfer_beats_scratch_at_the_first_evaluation(tmp_path):
 
 
 # -- the CLI --------------------------------------------------------------------------------
-SCENARIO = {
-    "name": "tiny",
-    "area_m": 200.0,
-    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
-    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
-    "map": {"samples": 200},
-    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
-    "evaluation": {"episodes": 40},
-}
+SCENARIO = TINY_SCENARIO
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,18 @@ import numpy as np
 
 from uavtl_cli.sim.world import MOVES_4, MOVES_8, World
 
+# A real city small enough to build in seconds: 200 m, one site, 200 samples per cell; the
+# scenario of the tests that train, transfer and report from real run folders.
+TINY_SCENARIO = {
+    "name": "tiny",
+    "area_m": 200.0,
+    "city": {"alpha": 0.3, "beta": 300.0, "gamma_m": 15.0},
+    "sites": {"positions_m": [[100.0, 100.0]], "height_m": 10.0},
+    "map": {"samples": 200},
+    "mission": {"goal_m": [150.0, 150.0], "goal_half_width_m": 20.0, "max_steps": 40},
+    "evaluation": {"episodes": 40},
+}
+
 
 def make_world(
     failure=None,
