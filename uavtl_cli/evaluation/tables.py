@@ -10,9 +10,10 @@ from pathlib import Path
 
 from uavtl_cli.io import atomic_write_text
 
-CellText = Callable[[dict, str, str], str]  # (row, key, format) -> the cell's text
+# (key, header, format) of a table column.
+Column = tuple[str, str, str]
 
-# (key, header, format) of the columns shown in every table format.
+# The columns shown in every format of the evaluation table.
 COLUMNS = [
     ("policy", "policy", "{}"),
     ("run", "run", "{}"),
@@ -53,22 +54,23 @@ def rich_table(rows: list[dict], title: str):
     return table
 
 
-def pipe_table(rows: list[dict], columns: list[tuple[str, str, str]], text: CellText) -> str:
-    """A Markdown table of ``(key, header, format)`` columns, each cell written by ``text``;
-    shared with the report's tables, which write their cells differently."""
-    lines = [
-        "| " + " | ".join(h for _, h, _ in columns) + " |",
-        "|" + "|".join("---" for _ in columns) + "|",
-    ]
-    lines += ["| " + " | ".join(text(r, k, f) for k, _, f in columns) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+def pipe_table(headers: list[str], lines: list) -> str:
+    """A Markdown table of text cells; every table family (evaluation, compare, report)
+    formats its cells its own way and shows them through this and ``tex_table``."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    out += ["| " + " | ".join(cells) + " |" for cells in lines]
+    return "\n".join(out) + "\n"
+
+
+def _texts(rows: list[dict]) -> list[list[str]]:
+    return [[_cell(r, k, f) for k, _, f in COLUMNS] for r in rows]
 
 
 def markdown_table(rows: list[dict]) -> str:
-    return pipe_table(rows, COLUMNS, _cell)
+    return pipe_table([h for _, h, _ in COLUMNS], _texts(rows))
 
 
-def _latex_escape(text: str) -> str:
+def latex_escape(text: str) -> str:
     for a, b in (
         ("\\", r"\textbackslash{}"),
         ("_", r"\_"),
@@ -83,29 +85,29 @@ def _latex_escape(text: str) -> str:
 
 
 def tex_table(
-    rows: list[dict],
-    columns: list[tuple[str, str, str]],
-    text: CellText,
+    headers: list[str],
+    lines: list,
     caption: str,
     align: str,
-    escape: Callable[[str], str] = _latex_escape,
+    escape: Callable[[str], str] = latex_escape,
 ) -> str:
-    """A booktabs LaTeX table of ``(key, header, format)`` columns, each cell written by
-    ``text`` and escaped by ``escape``; shared with the report's tables."""
-    head = " & ".join(escape(h) for _, h, _ in columns)
-    body = "\n".join(
-        " & ".join(escape(text(r, k, f)) for k, _, f in columns) + r" \\" for r in rows
-    )
+    """A booktabs LaTeX table of text cells, each escaped by ``escape``."""
+
+    def row(cells) -> str:
+        return " & ".join(escape(c) for c in cells)
+
+    body = "\n".join(row(cells) + r" \\" for cells in lines)
     return (
         "\\begin{table}[t]\n\\centering\n\\small\n"
         f"\\caption{{{escape(caption)}}}\n"
         f"\\begin{{tabular}}{{{align}}}\n\\toprule\n"
-        f"{head} \\\\\n\\midrule\n{body}\n\\bottomrule\n\\end{{tabular}}\n\\end{{table}}\n"
+        f"{row(headers)} \\\\\n\\midrule\n{body}\n\\bottomrule\n\\end{{tabular}}\n\\end{{table}}\n"
     )
 
 
 def latex_table(rows: list[dict], caption: str = "Evaluation") -> str:
-    return tex_table(rows, COLUMNS, _cell, caption, "l" * 4 + "r" * (len(COLUMNS) - 4))
+    headers = [h for _, h, _ in COLUMNS]
+    return tex_table(headers, _texts(rows), caption, "l" * 4 + "r" * (len(COLUMNS) - 4))
 
 
 def csv_table(rows: list[dict]) -> str:

@@ -45,7 +45,7 @@ import numpy as np
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
 from uavtl_cli.evaluation.metrics import normalized_interval
-from uavtl_cli.evaluation.tables import _latex_escape, csv_table
+from uavtl_cli.evaluation.tables import csv_table, pipe_table, tex_table
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.training.runs import RunDir
 
@@ -439,23 +439,11 @@ def rich_compare_table(row: dict):
 
 
 def markdown_compare_table(row: dict) -> str:
-    lines = ["| " + " | ".join(_headers(row)) + " |", "|---|---|---|---|"]
-    lines += ["| " + " | ".join(cells) + " |" for cells in compare_lines(row)]
-    return "\n".join(lines) + "\n"
+    return pipe_table(_headers(row), compare_lines(row))
 
 
 def latex_compare_table(row: dict) -> str:
-    def tex(cells) -> str:
-        return " & ".join(_latex_escape(c) for c in cells)
-
-    body = "\n".join(tex(cells) + r" \\" for cells in compare_lines(row))
-    return (
-        "\\begin{table}[t]\n\\centering\n\\small\n"
-        f"\\caption{{{_latex_escape(compare_title(row))}}}\n"
-        "\\begin{tabular}{lrrr}\n\\toprule\n"
-        f"{tex(_headers(row))} \\\\\n\\midrule\n{body}\n"
-        "\\bottomrule\n\\end{tabular}\n\\end{table}\n"
-    )
+    return tex_table(_headers(row), compare_lines(row), compare_title(row), "lrrr")
 
 
 def write_compare_tables(row: dict, out_dir: str | Path, stem: str = "compare") -> list[Path]:

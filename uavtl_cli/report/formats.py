@@ -12,12 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from uavtl_cli.evaluation.tables import _latex_escape, csv_table, pipe_table, tex_table
+from uavtl_cli.evaluation.tables import Column, csv_table, latex_escape, pipe_table, tex_table
 from uavtl_cli.io import atomic_write_text
 
-# (key, header, format) of a table column; a key ending in "*" is shown as mean ± SD of the
-# row's KEY_mean and KEY_sd.
-Column = tuple[str, str, str]
+# A column (evaluation/tables.Column) whose key ends in "*" is shown as mean ± SD of the row's
+# KEY_mean and KEY_sd.
 
 
 def _fmt(value, fmt: str) -> str:
@@ -69,17 +68,21 @@ def with_bound(row: dict, key: str, text: str) -> str:
     return f"{text} ({count} of {n} bounds)" if count else text
 
 
+def _texts(rows: list[dict], columns: list[Column]) -> list[list[str]]:
+    return [[cell(r, k, f) for k, _, f in columns] for r in rows]
+
+
 def markdown(rows: list[dict], columns: list[Column]) -> str:
-    return pipe_table(rows, columns, cell)
+    return pipe_table([h for _, h, _ in columns], _texts(rows, columns))
 
 
 def _tex(text: str) -> str:
-    return _latex_escape(text).replace("±", r"$\pm$").replace("->", r"$\to$")
+    return latex_escape(text).replace("±", r"$\pm$").replace("->", r"$\to$")
 
 
 def latex(rows: list[dict], columns: list[Column], caption: str) -> str:
     align = "".join("l" if f == "{}" and not k.endswith("*") else "r" for k, _, f in columns)
-    return tex_table(rows, columns, cell, caption, align, _tex)
+    return tex_table([h for _, h, _ in columns], _texts(rows, columns), caption, align, _tex)
 
 
 def write_table(
