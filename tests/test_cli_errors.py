@@ -11,9 +11,16 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
-from tests.cli_helpers import URBAN_SITES, assert_one_line_error, uavtl, write_scenario
+from tests.cli_helpers import (
+    URBAN_SITES,
+    assert_one_line_error,
+    small_scenario,
+    uavtl,
+    write_scenario,
+)
 from uavtl_cli.cli.main import cli
 
 # ----------------------------------------------------------------------------- bad input
@@ -48,6 +55,21 @@ def _out_under_file(folder: Path) -> list[str]:
     return ["build-city", "--scenario", str(write_scenario(folder)), "--out", str(blocker / "y.h5")]
 
 
+def _named_scenario(name: str):
+    def make(folder: Path) -> list[str]:
+        path = folder / "bad.yaml"
+        path.write_text(yaml.safe_dump(small_scenario(name=name), sort_keys=False))
+        return ["build-city", "--scenario", str(path)]
+
+    return make
+
+
+def _not_utf8_yaml(folder: Path) -> list[str]:
+    path = folder / "bad.yaml"
+    path.write_bytes(b"name: \xff\xfe\x00\x81 binary\n")
+    return ["build-city", "--scenario", str(path)]
+
+
 BAD_INPUT = {
     # name: (argument builder, substrings the one error line must contain)
     "malformed-yaml": (_yaml_case("name: small\ncity: {alpha: [0.3\n"), ["bad.yaml", "YAML"]),
@@ -71,7 +93,20 @@ BAD_INPUT = {
     "unknown-env": (lambda f: ["build-city", "--env", "nowhere"], ["nowhere"]),
     "unknown-band": (_flags_case("--bands", "sub6,lte"), ["lte"]),
     "empty-bands": (_flags_case("--bands", ","), ["band"]),
-    "out-parent-is-file": (_out_under_file, ["not writable"]),
+    "not-utf8-yaml": (_not_utf8_yaml, ["bad.yaml", "UTF-8"]),
+    "duplicate-key": (
+        _yaml_case("name: a\nseed: 1\nseed: 2\n"),
+        ["bad.yaml", "duplicate key 'seed'"],
+    ),
+    "name-with-path": (_named_scenario("../../evil"), ["bad.yaml", "name", "../../evil"]),
+    "name-like-an-option": (_named_scenario("-rf"), ["bad.yaml", "name"]),
+    "env-renames-to-a-path": (
+        lambda f: ["build-city", "--scenario", str(write_scenario(f)), "--env", "a/b"],
+        ["--env", "a/b"],
+    ),
+    "empty-env": (lambda f: ["build-city", "--env", ""], ["unknown env ''"]),
+    "grid-too-large": (_flags_case("--cell-size", "0.05"), ["cell_size_m", "16,000,000 cells"]),
+    "out-parent-is-file": (_out_under_file, ["not writable", "is a file"]),
     "out-under-proc": (_flags_case("--out", "/proc/x/y.h5"), ["/proc/x"]),
     "plot-unknown-env": (lambda f: ["plot-city", "--env", "nowhere"], ["nowhere"]),
     "plot-bad-yaml": (lambda f: ["plot-city", *_yaml_case("a: [\n")(f)[1:]], ["bad.yaml"]),
@@ -135,6 +170,40 @@ def test_unwritable_out_file_is_exit_2(tmp_path):
         "/proc/y.h5",
     )
     assert_one_line_error(res, 2)
+
+
+@pytest.mark.parametrize("content", [b"my notes\n", b""])
+def test_out_over_a_file_that_is_not_a_map_is_refused(tmp_path, content):
+    """--out may name any file: one that is not a uavtl map is kept unless --force."""
+    notes = tmp_path / "notes.txt"
+    notes.write_bytes(content)
+    scen = write_scenario(tmp_path)
+    res = uavtl(tmp_path / "work", "build-city", "--scenario", scen, "--out", str(notes))
+    assert_one_line_error(res, 2, "notes.txt", "not a uavtl map", "--force")
+    assert notes.read_bytes() == content
+
+
+def test_out_over_another_tools_hdf5_is_refused(tmp_path):
+    import h5py
+    import numpy as np
+
+    other = tmp_path / "data.h5"
+    with h5py.File(other, "w") as f:
+        f.create_dataset("x", data=np.arange(3))
+    before = other.read_bytes()
+    scen = write_scenario(tmp_path)
+    res = uavtl(tmp_path / "work", "build-city", "--scenario", scen, "--out", str(other))
+    assert_one_line_error(res, 2, "data.h5", "not a uavtl map")
+    assert other.read_bytes() == before
+
+
+def test_a_folder_at_the_map_path_is_refused_before_building(tmp_path):
+    scen = write_scenario(tmp_path)
+    blocker = tmp_path / "work" / "cities" / "small-seed0.h5"
+    blocker.mkdir(parents=True)
+    res = uavtl(tmp_path / "work", "build-city", "--scenario", scen, timeout=20)
+    assert_one_line_error(res, 2, "is a folder")
+    assert blocker.is_dir()
 
 
 # ----------------------------------------------------------------------------- in-process errors

@@ -202,6 +202,21 @@ def test_a_run_made_with_other_settings_is_an_error(tmp_path):
     assert "training.episodes: 13 here, 12 stored" in message and "\n" not in message
 
 
+def test_a_foreign_folder_without_a_checkpoint_is_not_replaced(tmp_path):
+    """A folder at a job's output that the sweep did not make (no job file, another config)
+    is an error, not a folder to restart; an empty one is restarted."""
+    folder = tmp_path / "runs" / "tiny-robust-sub6-s0"
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text(yaml.safe_dump({"band": "sub6", "training": {}}))
+    (folder / "notes.txt").write_text("hand-made")
+    with pytest.raises(BadInputError, match="runs/tiny-robust-sub6-s0 was made with other"):
+        plan(_jobs(), tmp_path)
+    assert (folder / "notes.txt").read_text() == "hand-made"
+    shutil.rmtree(folder)
+    folder.mkdir()
+    assert plan(_jobs(), tmp_path).state["train:tiny-robust-sub6-s0"] == "restart"
+
+
 def test_real_jobs_on_two_local_workers(tmp_path):
     summary = reproduce(tmp_path, TINY, workers=2, quiet=True, scenarios=SCENARIOS)
     assert summary.ok, [(r.job.id, r.error) for r in summary.failures]

@@ -380,6 +380,12 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
     r = run_uavtl("transfer", "--name", name, "--resume", "--quiet", workdir=work)
     assert r.returncode == 0, r.stderr
     assert (run / "metrics" / "episodes.csv").read_text() == before
+    # options that a resume would ignore are refused, not dropped silently
+    for extra in (["--episodes", "10"], ["--teacher", f"{algo}-sub6"], ["--no-advice"]):
+        r = run_uavtl("transfer", "--name", name, "--resume", *extra, workdir=work)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and f"drop {extra[0]}" in lines[0], r.stderr
+    assert (run / "metrics" / "episodes.csv").read_text() == before
 
 
 @pytest.mark.parametrize(

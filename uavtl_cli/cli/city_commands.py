@@ -67,7 +67,7 @@ def load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file=No
         return read_city_map(map_file, cfg)
     cfg = resolve_city_config(env, scenario_file, seed, samples, cell_size)
     path = default_map_path(workdir, cfg)
-    _check_writable(path)
+    check_writable(path)
     with progress_bar(False) as progress:
         city, _ = ensure_city_map(cfg, path, list(BANDS), progress=band_progress(progress))
     return city
@@ -85,11 +85,16 @@ def parse_bands(text: str) -> list[str]:
     return list(dict.fromkeys(bands))
 
 
-def _check_writable(path: Path) -> None:
+def check_writable(path: Path) -> None:
     """Fail before any work when the output folder cannot be created or written."""
     import tempfile
 
     folder = path.parent
+    blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise BadInputError(
+            f"output folder {folder} is not writable ({blocker} is a file, not a folder)"
+        )
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".uavtl-probe-"):
@@ -162,12 +167,14 @@ def build_city(
       uavtl build-city --env urban --seed 3 --samples 2000 --bands sub6
       uavtl build-city --scenario my_city.yaml --out maps/my_city.h5 --force
     """
-    from uavtl_cli.maps.cache import default_map_path, ensure_city_map
+    from uavtl_cli.maps.cache import check_map_target, default_map_path, ensure_city_map
 
     band_list = parse_bands(bands)
     cfg = resolve_city_config(env, scenario_file, seed, samples, cell_size)
     path = Path(out) if out else default_map_path(workdir, cfg)
-    _check_writable(path)
+    check_writable(path)
+    if out:
+        check_map_target(path, force)
     t0 = time.perf_counter()
     with progress_bar(quiet) as progress:
         city, status = ensure_city_map(
@@ -218,6 +225,6 @@ def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, o
     else:
         default_png = default_map_path(workdir, city.cfg).with_suffix(".png")
     png = Path(out) if out else default_png
-    _check_writable(png)
+    check_writable(png)
     plot_city_map(city, png)
     console().print(f"wrote {png}")

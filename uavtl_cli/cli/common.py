@@ -19,3 +19,18 @@ workdir_option = click.option(
     show_default=True,
     help="Work directory with cities/ and runs/ (env UAVTL_WORKDIR).",
 )
+
+
+def options_given(names) -> list[str]:
+    """The options among ``names`` (parameter names) that the user set, on the command line
+    or from the environment, as their flags: for refusing options that would be ignored."""
+    from click.core import ParameterSource
+
+    ctx = click.get_current_context()
+    return [
+        p.opts[0]
+        for p in ctx.command.params
+        if p.name in names
+        and ctx.get_parameter_source(p.name)
+        in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
+    ]

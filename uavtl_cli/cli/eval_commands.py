@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.city_commands import city_options, load_city
-from uavtl_cli.cli.common import console
+from uavtl_cli.cli.city_commands import check_writable, city_options, load_city
+from uavtl_cli.cli.common import console, options_given
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS
 
 band_option = click.option(
@@ -152,8 +153,13 @@ def eval_command(
     from uavtl_cli.policies import YARDSTICKS
     from uavtl_cli.training.runs import existing_runs
 
+    if runs and policies:
+        raise BadInputError("--run and --policy exclude each other: evaluate runs or yardsticks")
+    if out_dir:
+        check_writable(Path(out_dir) / "evaluation.json")  # before the rollouts
     names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
     if names:
+        _check_run_options(bool(runs))
         rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed, checkpoint)
         default_out = Path(workdir) / "eval" / ("runs" if not runs else results_folder_name(runs))
     else:  # yardsticks: the named ones, or all three when there is nothing else to evaluate
@@ -183,22 +189,33 @@ def eval_command(
     console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
 
 
+CITY_OPTIONS = ("env", "scenario_file", "seed", "samples", "cell_size", "band", "map_file")
+
+
+def _check_run_options(named: bool) -> None:
+    """A run is evaluated on its own city and band: options that pick another are refused
+    rather than ignored."""
+    given = options_given(CITY_OPTIONS)
+    if given:
+        what = "--run evaluates each run" if named else "without --policy, every run is evaluated"
+        raise BadInputError(
+            f"{what} on its own city and band; drop {', '.join(given)}"
+            + ("" if named else " or name the yardsticks with --policy")
+        )
+
+
 def _check_compare_options(compare) -> None:
     """--compare reads two run folders: options that pick what to evaluate make no sense."""
-    from click.core import ParameterSource
-
-    from uavtl_cli.errors import BadInputError
-
-    ctx = click.get_current_context()
     if not compare:
         raise BadInputError("--threshold needs --compare TL_RUN SCRATCH_RUN")
-    given = [
-        p.opts[0]
-        for p in ctx.command.params
-        if p.name not in ("compare", "threshold", "workdir", "out_dir")
-        and ctx.get_parameter_source(p.name)
-        in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
-    ]
+    ctx = click.get_current_context()
+    given = options_given(
+        [
+            p.name
+            for p in ctx.command.params
+            if p.name not in ("compare", "threshold", "workdir", "out_dir")
+        ]
+    )
     if given:
         raise BadInputError(f"--compare cannot be combined with {', '.join(given)}")
 
@@ -387,6 +404,8 @@ def plot_paths(
     from uavtl_cli.sim.world import world_from_city
 
     chosen = make_yardstick(policy)
+    if out:
+        check_writable(Path(out))
     city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
     world = world_from_city(city, band, d_th)
     ev = city.cfg["evaluation"]

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from uavtl_cli.cli.city_commands import check_writable
 from uavtl_cli.cli.common import console, workdir_option
 
 
@@ -37,6 +38,7 @@ def report(ctx, paths, out_dir, quiet, workdir):
 
     given = list(paths) or [Path(workdir)]
     out = out_dir or default_out(given)
+    check_writable(Path(out) / "index.md")
     # With run folders given, --workdir (or UAVTL_WORKDIR) set by the user is where figure 6
     # finds city maps for runs outside a work directory; its bare default is not used then.
     chosen = ctx.get_parameter_source("workdir") != click.core.ParameterSource.DEFAULT

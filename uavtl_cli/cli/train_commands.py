@@ -90,8 +90,8 @@ def train(
     from uavtl_cli.config.scenario import load_scenario, with_overrides
     from uavtl_cli.evaluation.tables import rich_table
 
-    run = prepare_run(Path(workdir), name, resume, force)
     device = resolve_device(device)
+    run = prepare_run(Path(workdir), name, resume, force)
     if resume:
         given = {
             k: v

@@ -18,6 +18,7 @@ import yaml
 
 from uavtl_cli.config.schema import MAP_SECTIONS, SCHEMA, Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import is_safe_name, load_user_yaml
 
 _FLOAT_TEXT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
@@ -41,11 +42,13 @@ def shipped_envs() -> list[str]:
 
 def _read_yaml(text: str, source: str) -> dict[str, Any]:
     try:
-        data = yaml.safe_load(text)
+        data = load_user_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise BadInputError(f"{source}: malformed YAML{where}") from None
+        problem = getattr(exc, "problem", None) or ""
+        detail = f": {problem}" if problem.startswith("duplicate key") else ""
+        raise BadInputError(f"{source}: malformed YAML{where}{detail}") from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -138,9 +141,28 @@ def merge_validated(
             merge_validated(node, base[key], value, source, path + ".")
 
 
+MAX_CELLS = 4_000_000  # 2000 x 2000: the largest grid the maps and the simulator hold
+
+
+def _check_name(name: str, source: str) -> None:
+    """The scenario's name becomes part of file names (the map cache, figures, tables)."""
+    if not is_safe_name(name):
+        raise BadInputError(
+            f"{source}: key 'name': '{name}' must be letters, digits, '.', '_' and '-' only "
+            "(it names files)"
+        )
+
+
 def _check_consistency(cfg: dict[str, Any], source: str) -> None:
     """Cross-key rules that a single field cannot express."""
+    _check_name(cfg["name"], source)
     area = cfg["area_m"]
+    cells = round(area / cfg["cell_size_m"]) ** 2
+    if cells > MAX_CELLS:
+        raise BadInputError(
+            f"{source}: key 'cell_size_m': {cells:,} cells over the area, more than "
+            f"{MAX_CELLS:,}; use larger cells"
+        )
     for i, (x, y) in enumerate(cfg["sites"]["positions_m"]):
         if not (0.0 <= x <= area and 0.0 <= y <= area):
             raise BadInputError(
@@ -178,13 +200,16 @@ def load_scenario(env: str | None = None, path: str | Path | None = None) -> dic
         p = Path(path)
         try:
             text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise BadInputError(f"{p}: cannot read scenario file (not UTF-8 text)") from None
         except OSError as exc:
             raise BadInputError(f"{p}: cannot read scenario file ({exc.strerror})") from None
         cfg = resolve(_read_yaml(text, str(p)), str(p))
         if env is not None and env != cfg["name"]:
+            _check_name(env, "--env")
             cfg["name"] = env
         return cfg
-    env = env or "highrise"
+    env = "highrise" if env is None else env
     if env not in shipped_envs():
         raise BadInputError(f"unknown env '{env}' (choose from {', '.join(shipped_envs())})")
     text = _scenario_root().joinpath(f"{env}.yaml").read_text("utf-8")

@@ -280,6 +280,12 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
     sc_t = time_to_threshold(sc_ep, sc_ok, level)
     tl_area, sc_area = area_under_curve(tl_ep, tl_ok), area_under_curve(sc_ep, sc_ok)
     tl_sh, sc_sh = training_shares(tl), training_shares(scratch)
+    for run, shares in ((tl, tl_sh), (scratch, sc_sh)):
+        if shares["episodes"] == 0:
+            warnings.append(
+                f"'{run.name}' has no training episodes logged ({run.episodes_csv} missing or "
+                "empty): its over-budget share and the safety test are not available"
+            )
     tl_n0, sc_n0 = _none(tl_norm[0]), _none(sc_norm[0])
     tl_ci, sc_ci = start_interval(tl, tl_cfg), start_interval(scratch, sc_cfg)
     safety = over_budget_test(

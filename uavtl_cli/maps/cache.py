@@ -225,6 +225,8 @@ def ensure_city_map(
     from uavtl_cli.maps.builder import build_city_map
 
     path = Path(path)
+    if path.is_dir():
+        raise CacheError(f"{path}: is a folder, not a map file")
     remove_stale_temporaries(path)
     reason = "forced" if force else None
     if path.exists() and not force:
@@ -243,7 +245,28 @@ def ensure_city_map(
     return city, "built" if reason is None else f"rebuilt ({reason})"
 
 
+def check_map_target(path: str | Path, force: bool = False) -> None:
+    """Refuse to build over a file that is not a uavtl map (text, another tool's HDF5) unless
+    ``force``: a path the user named may hold anything. A damaged uavtl map, or any file at the
+    cache's own path (``ensure_city_map``), is rebuilt as before."""
+    import h5py
+
+    path = Path(path)
+    if force or not path.is_file():
+        return
+    if not h5py.is_hdf5(path):
+        raise CacheError(f"{path}: exists and is not a uavtl map; use --force to replace it")
+    try:
+        with h5py.File(path, "r") as f:
+            fmt = f.attrs.get("format")
+    except (OSError, KeyError, ValueError, TypeError):
+        return  # a damaged HDF5 file: a damaged map, rebuilt
+    if fmt != FORMAT:
+        raise CacheError(f"{path}: an HDF5 file that is not a uavtl map; use --force to replace it")
+
+
 __all__ = [
+    "check_map_target",
     "FORMAT",
     "FORMAT_VERSION",
     "default_map_path",

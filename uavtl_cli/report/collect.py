@@ -129,11 +129,15 @@ def resolve_paths(paths: Iterable[Path]) -> tuple[list[Path], list[Path]]:
 
 
 def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
-    """A metrics CSV as float columns (empty dict when missing); unparsable cells become NaN."""
+    """A metrics CSV as float columns (empty dict when missing); unparsable cells become NaN,
+    a file that is not CSV text is bad input (the run is skipped)."""
     if not path.is_file():
         return {}
-    with path.open(newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise BadInputError(f"{path}: unreadable metrics log ({type(exc).__name__})") from None
     if not rows:
         return {}
     out: dict[str, np.ndarray] = {}

@@ -108,9 +108,12 @@ def stored_config_problem(job: Job, workdir: Path) -> str | None:
     """Why an existing run folder cannot be reused for ``job`` (None when it can).
 
     The job file is authoritative; a run made by hand (``uavtl train --name ...``) without one
-    is accepted when its config.yaml has the job's scenario, training config and band."""
+    is accepted when its config.yaml has the job's scenario, training config and band. A
+    folder to restart (no checkpoint) is checked the same way unless it is empty, so that a
+    sweep replaces only what an earlier sweep of the same job left."""
     root = Path(workdir) / job.output
-    if run_state(root) in ("new", "restart"):
+    state = run_state(root)
+    if state == "new" or (state == "restart" and root.is_dir() and not any(root.iterdir())):
         return None
     want = plain(job.config)
     stored = read_job_config(root)
@@ -199,12 +202,14 @@ def output_state(job: Job, workdir: Path) -> str:
 def _run_dir(job: Job, workdir: Path):
     """Prepare the run folder: resume it, restart it or create it (refusing a foreign one)."""
     from uavtl_cli.training.api import prepare_run
+    from uavtl_cli.training.runs import clear_replaced
 
     problem = stored_config_problem(job, workdir)
     if problem:
         raise BadInputError(problem)
     state = run_state(Path(workdir) / job.output)
     run = prepare_run(Path(workdir), job.name, resume=state == "resume", force=state == "restart")
+    run = clear_replaced(run)  # the job's own folder (checked above): the job file goes in next
     if state != "resume" or read_job_config(run.root) is None:
         write_job_file(job, run.root)
     return run, state == "resume"

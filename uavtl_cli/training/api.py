@@ -3,10 +3,10 @@ train with a progress bar. The ``train`` command, ``transfer`` and ``reproduce``
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import load_user_yaml
 
 
 def resolve_device(device: str) -> str:
@@ -20,7 +20,8 @@ def resolve_device(device: str) -> str:
 
 
 def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
-    """The run folder: a new name (run1, run2, ...), one to resume, or one to replace."""
+    """The run folder: a new name (run1, run2, ...), one to resume, or one to replace (removed
+    only by ``run_training`` once the city and configs are ready: ``RunDir.replace``)."""
     from uavtl_cli.training.runs import (
         RunDir,
         existing_runs,
@@ -42,8 +43,8 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
             raise BadInputError(
                 f"run '{name}' exists; use --resume to continue it or --force to replace it"
             )
-        if force:
-            shutil.rmtree(run.root)
+        if force:  # removed when the new run is written, after its inputs are checked
+            run = RunDir(run.root, replace=True)
     elif resume:
         runs = existing_runs(workdir)
         raise BadInputError(f"no run '{name}' to resume (runs: {', '.join(runs) or 'none'})")
@@ -55,11 +56,15 @@ def read_config_file(config_file: str) -> dict:
     import yaml
 
     try:
-        data = yaml.safe_load(Path(config_file).read_text(encoding="utf-8")) or {}
+        data = load_user_yaml(Path(config_file).read_text(encoding="utf-8")) or {}
+    except UnicodeDecodeError:
+        raise BadInputError(f"{config_file}: cannot read (not UTF-8 text)") from None
     except OSError as exc:
         raise BadInputError(f"{config_file}: cannot read ({exc.strerror})") from None
-    except yaml.YAMLError:
-        raise BadInputError(f"{config_file}: malformed YAML") from None
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or ""
+        detail = f" ({problem})" if problem.startswith("duplicate key") else ""
+        raise BadInputError(f"{config_file}: malformed YAML{detail}") from None
     if not isinstance(data, dict):
         raise BadInputError(f"{config_file}: expected a mapping of training keys")
     return data
@@ -99,7 +104,7 @@ def run_training(
     from uavtl_cli.sim.world import world_from_city
     from uavtl_cli.training.curriculum import resolve_long_starts
     from uavtl_cli.training.loop import Trainer
-    from uavtl_cli.training.runs import write_run_files
+    from uavtl_cli.training.runs import clear_replaced, write_run_files
 
     workdir = run.root.parent.parent
     with progress_bar(quiet) as p:
@@ -119,6 +124,7 @@ def run_training(
         **(extra_config or {}),
     }
     if not resume:
+        run = clear_replaced(run)
         write_run_files(run, config, city.config_sha256)
     factory = trainer_factory or Trainer
     trainer = factory(run, tcfg, world, scenario_cfg["evaluation"], device)

@@ -52,10 +52,15 @@ def load_trained(
     tcfg.setdefault("position_octaves", 0)  # runs made before the key existed used raw inputs
     agent = make_agent(tcfg, world, device)
     state = load_checkpoint(path)
-    if checkpoint == "latest":
-        agent.load_state_dict(state["agent"])
-    else:
-        load_modules(agent, state)
+    try:
+        if checkpoint == "latest":
+            agent.load_state_dict(state["agent"])
+        else:
+            load_modules(agent, state)
+    except (KeyError, ValueError, TypeError, RuntimeError, AttributeError) as exc:
+        raise BadInputError(
+            f"{path}: does not fit run '{run.name}''s agent ({type(exc).__name__})"
+        ) from None
     agent.run = run.name if checkpoint == "latest" else f"{run.name}@best"
     agent.name = config["training"]["algo"]
     return agent, world, config

@@ -105,12 +105,32 @@ def load_modules(agent, state: dict) -> None:
 
 def _truncate_csv(path: Path, columns: list[str], keep_through: int) -> None:
     """Rewrite ``path`` keeping rows with episode <= ``keep_through`` (header always)."""
-    rows = []
-    if path.is_file():
-        with path.open(newline="") as f:
-            rows = [r for r in csv.DictReader(f) if int(r["episode"]) <= keep_through]
+    rows = _csv_rows(path)
+    rows = [r for r in rows if int(r["episode"]) <= keep_through]
     lines = [",".join(columns)] + [",".join(r[c] for c in columns) for r in rows]
     atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    """The rows of one of a run's logs (none when it is missing); a damaged log is a one-line
+    error that leaves the file as it is."""
+    if not path.is_file():
+        return []
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+        for r in rows:
+            int(r["episode"])
+            if None in r or None in r.values():
+                raise ValueError("a row of another width")
+    except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:
+        raise BadInputError(f"{path}: damaged run log ({type(exc).__name__})") from None
+    return rows
+
+
+def _logged_episodes(path: Path) -> int:
+    """How many training episodes ``metrics/episodes.csv`` holds (its last episode + 1)."""
+    return max((int(r["episode"]) + 1 for r in _csv_rows(path)), default=0)
 
 
 class CsvLog:
@@ -214,14 +234,19 @@ class Trainer:
         done = 0
         if self.run.checkpoint.is_file():
             state = load_checkpoint(self.run.checkpoint)
-            self.agent.load_state_dict(state["agent"])
-            self.starts_rng.bit_generator.state = state["loop"]["starts_rng"]
-            self.wall_s = float(state["loop"]["wall_s"])
-            self.best = {
-                "score": float(state["loop"].get("best_score", -1.0)),
-                "episode": int(state["loop"].get("best_episode", -1)),
-            }
-            self.load_extra_state(state.get("extra", {}))
+            try:
+                self.agent.load_state_dict(state["agent"])
+                self.starts_rng.bit_generator.state = state["loop"]["starts_rng"]
+                self.wall_s = float(state["loop"]["wall_s"])
+                self.best = {
+                    "score": float(state["loop"].get("best_score", -1.0)),
+                    "episode": int(state["loop"].get("best_episode", -1)),
+                }
+                self.load_extra_state(state.get("extra", {}))
+            except (KeyError, ValueError, TypeError, RuntimeError, AttributeError) as exc:
+                raise BadInputError(
+                    f"{self.run.checkpoint}: does not fit this run's agent ({type(exc).__name__})"
+                ) from None
             if self.probe is not None:
                 if "probe" not in state:
                     raise BadInputError(
@@ -230,6 +255,15 @@ class Trainer:
                     )
                 self.probe.load_state(state["probe"])
             done = self.agent.episode
+        else:
+            logged = _logged_episodes(self.run.episodes_csv)
+            # the first checkpoint follows episode checkpoint_every - 1's row: with more rows
+            # it was written and is gone, and restarting would drop the history
+            if logged > self.cfg["checkpoint_every"] or self.run.final_eval.is_file():
+                raise BadInputError(
+                    f"run '{self.run.name}': {self.run.checkpoint} is missing but its logs hold "
+                    f"{logged} episodes; cannot resume (use --force to train it again)"
+                )
         _truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
         _truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
         _truncate_csv(self.run.select_csv, SELECT_COLUMNS, done if done else -1)

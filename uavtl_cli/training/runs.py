@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import platform
 import re
+import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -15,16 +16,17 @@ import yaml
 
 from uavtl_cli import __version__
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.io import atomic_write_text
-
-_NAME = re.compile(r"^[A-Za-z0-9._-]+$")
+from uavtl_cli.io import atomic_write_text, is_safe_name
 
 
 def validate_run_name(name: str) -> str:
-    """Letters, digits, '.', '_' and '-' only; not '.' or '..' (a run name is a folder name)."""
-    if not _NAME.match(name) or name in (".", "..") or len(name) > 100:
+    """Letters, digits, '.', '_' and '-' only (a run name is a folder name: ``is_safe_name``)."""
+    if len(name) > 100:
+        raise BadInputError(f"invalid run name '{name[:40]}...': at most 100 characters")
+    if not is_safe_name(name):
         raise BadInputError(
-            f"invalid run name '{name}': use letters, digits, '.', '_' and '-' only"
+            f"invalid run name '{name}': use letters, digits, '.', '_' and '-' only, "
+            "not starting with '.' or '-'"
         )
     return name
 
@@ -55,9 +57,12 @@ def next_run_name(workdir: Path) -> str:
 
 @dataclass(frozen=True)
 class RunDir:
-    """Paths of one run folder."""
+    """Paths of one run folder. ``replace``: the folder exists and ``--force`` replaces it;
+    it is removed only when the new run's files are written (``clear_replaced``), after every
+    input has been checked, so a refused command leaves the old run as it was."""
 
     root: Path
+    replace: bool = False
 
     @property
     def name(self) -> str:
@@ -100,10 +105,43 @@ class RunDir:
         return self.root / "final_eval_best.json"
 
     def read_config(self) -> dict:
+        """The stored config, checked for the sections every reader needs."""
         try:
-            return yaml.safe_load(self.config.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as exc:
-            raise BadInputError(f"{self.config}: unreadable run config ({exc})") from None
+            data = yaml.safe_load(self.config.read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise BadInputError(f"{self.config}: unreadable run config (not UTF-8 text)") from None
+        except OSError as exc:
+            raise BadInputError(f"{self.config}: unreadable run config ({exc.strerror})") from None
+        except yaml.YAMLError:
+            raise BadInputError(f"{self.config}: unreadable run config (malformed YAML)") from None
+        problem = _config_problem(data)
+        if problem:
+            raise BadInputError(f"{self.config}: damaged run config ({problem})")
+        return data
+
+
+def _config_problem(data) -> str | None:
+    """What a stored run config lacks (None when its sections are there). The values are the
+    run's own and are not re-resolved: older runs hold older defaults."""
+    if not isinstance(data, dict):
+        return "not a mapping"
+    for key in ("scenario", "training"):
+        if not isinstance(data.get(key), dict):
+            return f"no '{key}' section"
+    if data.get("band") not in ("sub6", "mmwave"):
+        return "no band sub6 or mmwave"
+    if data["training"].get("algo") not in ("robust", "dueling"):
+        return "training.algo is not robust or dueling"
+    if "transfer" in data and not isinstance(data["transfer"], dict):
+        return "'transfer' is not a mapping"
+    return None
+
+
+def clear_replaced(run: RunDir) -> RunDir:
+    """Remove the folder that ``--force`` replaces (see ``RunDir.replace``)."""
+    if run.replace and run.root.exists():
+        shutil.rmtree(run.root)
+    return RunDir(run.root)
 
 
 def versions() -> dict:
