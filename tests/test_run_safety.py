@@ -195,3 +195,148 @@ def test_a_training_config_with_a_key_given_twice_is_refused(tmp_path):
     res = run_uavtl("train", "--config", str(dup), "--quiet", workdir=tmp_path / "w")
     _one_line_error(res, "dup.yaml", "duplicate key 'episodes'")
     assert not (tmp_path / "w" / "runs").exists()
+
+
+# ----------------------------------------------------------------------------- second audit
+
+
+def _fake_factory(write_checkpoint: bool, exc: BaseException):
+    """A trainer factory whose trainer fails after the run files are written (optionally after
+    writing a checkpoint): what a late failure of a real run looks like to ``replacing``."""
+
+    class Failing:
+        def __init__(self, run, *args, **kwargs):
+            self.run = run
+
+        def train(self, on_episode=None):
+            if write_checkpoint:
+                self.run.checkpoint.parent.mkdir(parents=True, exist_ok=True)
+                self.run.checkpoint.write_bytes(b"new")
+            raise exc
+
+    return Failing
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("late"), KeyboardInterrupt()])
+def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_back(
+    trained, tmp_path, exc
+):
+    from uavtl_cli.training.api import run_training
+
+    work, run = _copy_run(trained, tmp_path)
+    before = _snapshot(run)
+    stored = RunDir(run).read_config()
+    target = prepare_run(work, "run1", resume=False, force=True)
+    with pytest.raises(type(exc)):
+        run_training(
+            target,
+            stored["scenario"],
+            stored["training"],
+            "sub6",
+            "cpu",
+            True,
+            False,
+            trainer_factory=_fake_factory(False, exc),
+        )
+    assert _snapshot(run) == before
+    assert not (work / "runs" / ".run1.replaced").exists()
+
+    # once the new run has a checkpoint it is the run, and the old one is gone
+    with pytest.raises(RuntimeError):
+        run_training(
+            prepare_run(work, "run1", resume=False, force=True),
+            stored["scenario"],
+            stored["training"],
+            "sub6",
+            "cpu",
+            True,
+            False,
+            trainer_factory=_fake_factory(True, RuntimeError("after a checkpoint")),
+        )
+    assert (run / "checkpoints" / "latest.pt").read_bytes() == b"new"
+    assert not (work / "runs" / ".run1.replaced").exists()
+
+
+@pytest.mark.parametrize(
+    ("damage", "needle"),
+    [
+        (lambda run: (run / "metrics" / "episodes.csv").write_text("a,b,c\n"), "no column"),
+        (lambda run: (run / "metrics" / "episodes.csv").write_text(""), "holds 0 of the 4"),
+        (lambda run: (run / "metrics" / "episodes.csv").unlink(), "holds 0 of the 4"),
+        (lambda run: (run / "metrics" / "evals.csv").write_text("garbage\n"), "evals.csv"),
+    ],
+)
+def test_resume_refuses_logs_that_do_not_reach_the_checkpoint(trained, tmp_path, damage, needle):
+    work, run = _copy_run(trained, tmp_path)
+    damage(run)
+    before = _snapshot(run)
+    res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
+    _one_line_error(res, needle)
+    assert _snapshot(run) == before
+
+
+def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
+    work, run = _copy_run(trained, tmp_path)
+    res = run_uavtl("train", "--name", "run1", "--resume", "--band", "mmwave", workdir=work)
+    _one_line_error(res, "drop --band")
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    (run / "config.yaml").write_text(yaml.safe_dump({**config, "transfer": {"teacher": "t"}}))
+    res = run_uavtl("train", "--name", "run1", "--resume", workdir=work)
+    _one_line_error(res, "is a transfer run", "uavtl transfer --name run1 --resume")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["eval", "--policy", "oracle", "--d-th", "1000000000000"],
+        ["eval", "--policy", "oracle", "--episodes", "100000000000"],
+        ["eval", "--policy", "oracle", "--checkpoint", "best"],
+        ["plot-paths", "--out", "paths.txt"],
+        ["reproduce", "--dry-run", "--seeds", "100000000"],
+        ["train", "--env", "urban", "--scenario", "x.yaml"],
+    ],
+)
+def test_options_out_of_range_or_meaningless_are_refused(tmp_path, args):
+    res = run_uavtl(*args, workdir=tmp_path / "w", timeout=60)
+    _one_line_error(res)
+    assert not (tmp_path / "w" / "cities").exists()  # refused before any city is built
+
+
+def test_plot_city_keeps_a_file_that_is_not_a_png(trained, tmp_path):
+    work, _ = _copy_run(trained, tmp_path)
+    city_map = work / "cities" / "tiny-seed0.h5"
+    before = city_map.read_bytes()
+    (tmp_path / "map.png").write_bytes(before)  # a map under a .png name
+    for out in (tmp_path / "map.png", city_map):
+        res = run_uavtl("plot-city", "--map", str(city_map), "--out", str(out), workdir=work)
+        _one_line_error(res, "--out")
+    assert city_map.read_bytes() == before == (tmp_path / "map.png").read_bytes()
+
+
+def test_the_gymnasium_env_checks_its_band_first_and_reads_uavtl_workdir(tmp_path, monkeypatch):
+    from uavtl_cli.sim.env import load_world
+
+    scen = tmp_path / "tiny.yaml"
+    scen.write_text(yaml.safe_dump(SCENARIO))
+    monkeypatch.setenv("UAVTL_WORKDIR", str(tmp_path / "w"))
+    with pytest.raises(BadInputError, match="unknown band 'xband'"):
+        load_world(band="xband", scenario=scen)
+    assert not (tmp_path / "w").exists()
+    world = load_world(band="mmwave", scenario=scen)
+    assert world.band == "mmwave" and (tmp_path / "w" / "cities" / "tiny-seed0.h5").is_file()
+
+
+def test_transfer_numbers_must_be_finite_and_in_range():
+    from uavtl_cli.transfer.api import check_transfer_numbers
+
+    check_transfer_numbers({"noise_std": 0.0, "theta_m": 20.0, "prefill_episodes": 250})
+    for bad in (
+        {"noise_std": float("inf")},
+        {"noise_std": float("nan")},
+        {"theta_m": 1e300},
+        {"theta_m": 0.0},
+        {"policy_temperature": float("inf")},
+        {"prefill_episodes": 10**12},
+    ):
+        with pytest.raises(BadInputError, match="must be finite"):
+            check_transfer_numbers(bad)

@@ -103,6 +103,24 @@ def check_writable(path: Path) -> None:
         raise BadInputError(f"output folder {folder} is not writable ({exc.strerror})") from None
 
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def check_png_target(path: Path) -> None:
+    """A figure's --out: a .png name, and never over a file that is not a PNG (a map, a run's
+    config), which the figure would replace."""
+    if path.suffix.lower() != ".png":
+        raise BadInputError(f"--out {path}: figures are written as PNG; use a .png name")
+    if path.is_dir():
+        raise BadInputError(f"--out {path}: is a folder")
+    if path.is_file():
+        with path.open("rb") as f:
+            head = f.read(len(PNG_SIGNATURE))
+        if head != PNG_SIGNATURE:
+            raise BadInputError(f"--out {path}: exists and is not a PNG; choose another name")
+    check_writable(path)
+
+
 def _summary_table(city, status: str, elapsed: float):
     from rich.table import Table
 
@@ -225,6 +243,6 @@ def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, o
     else:
         default_png = default_map_path(workdir, city.cfg).with_suffix(".png")
     png = Path(out) if out else default_png
-    check_writable(png)
+    check_png_target(png)
     plot_city_map(city, png)
     console().print(f"wrote {png}")

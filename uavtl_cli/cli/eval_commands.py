@@ -7,8 +7,14 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.city_commands import check_writable, city_options, load_city
+from uavtl_cli.cli.city_commands import (
+    check_png_target,
+    check_writable,
+    city_options,
+    load_city,
+)
 from uavtl_cli.cli.common import console, options_given
+from uavtl_cli.config.schema import MAX_EVAL_EPISODES, MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS
 
@@ -62,14 +68,14 @@ def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> 
 )
 @click.option(
     "--episodes",
-    type=click.IntRange(min=1),
+    type=click.IntRange(min=1, max=MAX_EVAL_EPISODES),
     default=None,
     help="Evaluation episodes from the fixed starts. [default: 500]",
 )
 @click.option(
     "--d-th",
     "d_th",
-    type=click.IntRange(min=0),
+    type=click.IntRange(min=0, max=MAX_FAILURE_BUDGET),
     default=None,
     help="Failure budget d_th. [default: the scenario's, 10]",
 )
@@ -155,6 +161,8 @@ def eval_command(
 
     if runs and policies:
         raise BadInputError("--run and --policy exclude each other: evaluate runs or yardsticks")
+    if policies and options_given(["checkpoint"]):
+        raise BadInputError("--checkpoint picks a run's weights; the yardsticks have none")
     if out_dir:
         check_writable(Path(out_dir) / "evaluation.json")  # before the rollouts
     names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
@@ -370,7 +378,13 @@ def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
     show_default=True,
     help="How many of the evaluation starts to draw.",
 )
-@click.option("--d-th", "d_th", type=click.IntRange(min=0), default=None, help="Failure budget.")
+@click.option(
+    "--d-th",
+    "d_th",
+    type=click.IntRange(min=0, max=MAX_FAILURE_BUDGET),
+    default=None,
+    help="Failure budget.",
+)
 @click.option(
     "--out",
     type=click.Path(dir_okay=False),
@@ -405,10 +419,14 @@ def plot_paths(
 
     chosen = make_yardstick(policy)
     if out:
-        check_writable(Path(out))
+        check_png_target(Path(out))
     city = load_city(env, scenario_file, seed, samples, cell_size, workdir, map_file)
     world = world_from_city(city, band, d_th)
     ev = city.cfg["evaluation"]
+    if n_starts > ev["episodes"]:
+        raise BadInputError(
+            f"--starts {n_starts}: the scenario has {ev['episodes']} evaluation starts"
+        )
     starts = evaluation_starts(world, ev["episodes"], ev["seed"])[:n_starts]
     trajectory: list = []
     episodes = rollout(chosen, world, starts, ev["seed"], trajectory=trajectory)

@@ -32,7 +32,7 @@ def _envs(ctx, param, value: str | None) -> list[str] | None:
     type=click.Choice(list(PROFILES)),
     default="quick",
     show_default=True,
-    help="quick: 150-episode runs, one seed (about 15 min on 2 cores); paper: 5000, 3 seeds.",
+    help="quick: 150-episode runs, one seed (about 20 min on 2 cores); paper: 5000, 3 seeds.",
 )
 @click.option(
     "--envs",
@@ -43,7 +43,7 @@ def _envs(ctx, param, value: str | None) -> list[str] | None:
 )
 @click.option(
     "--seeds",
-    type=click.IntRange(min=1),
+    type=click.IntRange(min=1, max=100),
     default=None,
     help="Training seeds 0..N-1. [default: quick 1, paper 3]",
 )

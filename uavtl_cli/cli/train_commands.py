@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.common import console, options_given, workdir_option
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, resolve_device, run_training, training_config
 
@@ -106,14 +106,22 @@ def train(
             )
             if v is not None
         }
-        if given:
+        flags = [f"--{k.replace('_', '-')}" for k in given] + options_given(["band"])
+        if flags:
             raise BadInputError(
                 f"--resume continues run '{run.name}' with its stored config; "
-                f"drop {', '.join('--' + k.replace('_', '-') for k in given)}"
+                f"drop {', '.join(flags)}"
             )
         stored = run.read_config()
+        if "transfer" in stored:
+            raise BadInputError(
+                f"run '{run.name}' is a transfer run; resume it with "
+                f"`uavtl transfer --name {run.name} --resume`"
+            )
         scenario_cfg, tcfg, band = stored["scenario"], stored["training"], stored["band"]
     else:
+        if env and scenario_file:
+            raise BadInputError("--env and --scenario exclude each other: the file names its city")
         scenario_cfg = load_scenario(None if scenario_file else env, scenario_file)
         if d_th is not None:
             scenario_cfg = with_overrides(scenario_cfg, {"mission.failure_budget": d_th})

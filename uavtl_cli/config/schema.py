@@ -10,6 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+# The largest failure budget and evaluation size a scenario or a command may ask for (the
+# command-line options share them: a budget of 10**12 asked for terabytes).
+MAX_FAILURE_BUDGET = 100_000
+MAX_EVAL_EPISODES = 1_000_000
+
 
 @dataclass(frozen=True)
 class Field:
@@ -225,7 +230,9 @@ SCHEMA: Schema = {
             "float", 10.0, "distance of one move, V dt [m]", 0.0, exclusive_minimum=True
         ),
         "max_steps": Field("int", 100, "N_max: steps before truncation", 1, 100_000),
-        "failure_budget": Field("int", 10, "d_th: failures allowed for a success", 0, 100_000),
+        "failure_budget": Field(
+            "int", 10, "d_th: failures allowed for a success", 0, MAX_FAILURE_BUDGET
+        ),
         "move_penalty": Field("float", 0.5, "cost of every move", 0.0),
         "failure_penalty": Field(
             "float", 1.0, "lambda_d: reward weight of a failure (unconstrained agents)", 0.0
@@ -234,7 +241,7 @@ SCHEMA: Schema = {
         "terminate_on_violation": Field("bool", False, "end the episode when failures exceed d_th"),
     },
     "evaluation": {
-        "episodes": Field("int", 500, "evaluation episodes (fixed starts)", 1, 1_000_000),
+        "episodes": Field("int", 500, "evaluation episodes (fixed starts)", 1, MAX_EVAL_EPISODES),
         "seed": Field("int", 20220501, "seed of the fixed evaluation starts", 0, 2**63 - 1),
     },
 }

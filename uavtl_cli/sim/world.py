@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uavtl_cli.config.schema import MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 
 # Moves of the 4- and 8-direction action sets, in units of one step: +x, -x, +y, -y, diagonals.
@@ -67,8 +68,8 @@ def world_from_city(city, band: str, failure_budget: int | None = None) -> World
         raise BadInputError(f"band '{band}' is not in this city map (has {', '.join(city.bands)})")
     mission = city.cfg["mission"]
     budget = mission["failure_budget"] if failure_budget is None else failure_budget
-    if budget < 0:
-        raise BadInputError(f"--d-th must be >= 0, got {budget}")
+    if not 0 <= budget <= MAX_FAILURE_BUDGET:
+        raise BadInputError(f"--d-th must be in 0..{MAX_FAILURE_BUDGET}, got {budget}")
     return World(
         env=city.cfg["name"],
         band=band,

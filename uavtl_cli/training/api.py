@@ -3,6 +3,7 @@ train with a progress bar. The ``train`` command, ``transfer`` and ``reproduce``
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
@@ -96,15 +97,14 @@ def run_training(
 
     ``trainer_factory(run, tcfg, world, eval_cfg, device)`` builds the trainer (default
     ``Trainer``; transfer passes the advised learner's); ``extra_config`` adds sections to the
-    stored config.yaml (transfer: the teacher and the transfer options)."""
-    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
-
+    stored config.yaml (transfer: the teacher and the transfer options). A run that replaces
+    another (``--force``) is written inside ``replacing``: the old one comes back if the new
+    one fails before its first checkpoint."""
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
     from uavtl_cli.progress import band_progress, progress_bar
     from uavtl_cli.sim.world import world_from_city
     from uavtl_cli.training.curriculum import resolve_long_starts
-    from uavtl_cli.training.loop import Trainer
-    from uavtl_cli.training.runs import clear_replaced, write_run_files
+    from uavtl_cli.training.runs import replacing, write_run_files
 
     workdir = run.root.parent.parent
     with progress_bar(quiet) as p:
@@ -123,9 +123,21 @@ def run_training(
         "training": tcfg,
         **(extra_config or {}),
     }
-    if not resume:
-        run = clear_replaced(run)
-        write_run_files(run, config, city.config_sha256)
+    with nullcontext(run) if resume else replacing(run) as run:
+        if not resume:
+            write_run_files(run, config, city.config_sha256)
+        return _train_with_progress(
+            run, tcfg, world, scenario_cfg, device, quiet, config, trainer_factory
+        )
+
+
+def _train_with_progress(run, tcfg, world, scenario_cfg, device, quiet, config, trainer_factory):
+    """Build the trainer and train with the progress bar (inside ``replacing``)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
+
+    from uavtl_cli.progress import progress_bar
+    from uavtl_cli.training.loop import Trainer
+
     factory = trainer_factory or Trainer
     trainer = factory(run, tcfg, world, scenario_cfg["evaluation"], device)
     advised = "transfer" in config
@@ -145,7 +157,7 @@ def run_training(
     )
     with bar:
         task = bar.add_task(
-            f"{run.name} {tcfg['algo']} {band}",
+            f"{run.name} {tcfg['algo']} {world.band}",
             total=tcfg["episodes"],
             success=0.0,
             failures=0.0,

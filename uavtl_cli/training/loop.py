@@ -105,27 +105,50 @@ def load_modules(agent, state: dict) -> None:
 
 def _truncate_csv(path: Path, columns: list[str], keep_through: int) -> None:
     """Rewrite ``path`` keeping rows with episode <= ``keep_through`` (header always)."""
-    rows = _csv_rows(path)
+    rows = _csv_rows(path, columns)
     rows = [r for r in rows if int(r["episode"]) <= keep_through]
     lines = [",".join(columns)] + [",".join(r[c] for c in columns) for r in rows]
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
-def _csv_rows(path: Path) -> list[dict]:
-    """The rows of one of a run's logs (none when it is missing); a damaged log is a one-line
-    error that leaves the file as it is."""
+def _csv_rows(path: Path, columns: list[str] | None = None) -> list[dict]:
+    """The rows of one of a run's logs (none when it is missing); a damaged log, or one
+    without ``columns`` in its header, is a one-line error that leaves the file as it is."""
     if not path.is_file():
         return []
     try:
         with path.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
+        missing = [c for c in columns or [] if c not in header]
+        if missing and (rows or header):
+            raise ValueError(f"no column {missing[0]}")
         for r in rows:
             int(r["episode"])
             if None in r or None in r.values():
                 raise ValueError("a row of another width")
     except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:
-        raise BadInputError(f"{path}: damaged run log ({type(exc).__name__})") from None
+        why = str(exc) if str(exc).startswith("no column") else type(exc).__name__
+        raise BadInputError(f"{path}: damaged run log ({why})") from None
     return rows
+
+
+def _check_logs_reach(run, done: int) -> None:
+    """A resumed run's logs must hold every episode its checkpoint has done (rows are flushed
+    before the checkpoint is written), else resuming would leave a hole in them."""
+    logged = [
+        int(r["episode"])
+        for r in _csv_rows(run.episodes_csv, EPISODE_COLUMNS)
+        if int(r["episode"]) < done
+    ]
+    if logged != list(range(done)):
+        raise BadInputError(
+            f"{run.episodes_csv}: holds {len(logged)} of the {done} episodes that "
+            f"{run.checkpoint.name} has done; cannot resume (use --force to train it again)"
+        )
+    if not any(int(r["episode"]) == 0 for r in _csv_rows(run.evals_csv, EVAL_COLUMNS)):
+        raise BadInputError(f"{run.evals_csv}: no evaluation at episode 0; cannot resume")
 
 
 def _logged_episodes(path: Path) -> int:
@@ -255,6 +278,7 @@ class Trainer:
                     )
                 self.probe.load_state(state["probe"])
             done = self.agent.episode
+            _check_logs_reach(self.run, done)
         else:
             logged = _logged_episodes(self.run.episodes_csv)
             # the first checkpoint follows episode checkpoint_every - 1's row: with more rows

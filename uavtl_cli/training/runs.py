@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import re
 import shutil
 import subprocess
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -135,6 +137,32 @@ def _config_problem(data) -> str | None:
     if "transfer" in data and not isinstance(data["transfer"], dict):
         return "'transfer' is not a mapping"
     return None
+
+
+@contextmanager
+def replacing(run: RunDir):
+    """The folder of a run that ``--force`` replaces, for writing the new run into: the old
+    folder is moved aside to ``.NAME.replaced`` (no run name starts with '.') and removed once
+    the new run has a checkpoint; a new run that fails or is stopped before its first
+    checkpoint is removed and the old folder put back, so nothing that existed is lost."""
+    if not (run.replace and run.root.exists()):
+        yield RunDir(run.root)
+        return
+    backup = run.root.with_name(f".{run.name}.replaced")
+    if backup.exists():
+        shutil.rmtree(backup)
+    os.replace(run.root, backup)
+    new = RunDir(run.root)
+    try:
+        yield new
+    except BaseException:
+        if not new.checkpoint.is_file():
+            shutil.rmtree(new.root, ignore_errors=True)
+            os.replace(backup, new.root)
+        raise
+    finally:
+        if backup.exists() and new.checkpoint.is_file():
+            shutil.rmtree(backup, ignore_errors=True)
 
 
 def clear_replaced(run: RunDir) -> RunDir:

@@ -118,6 +118,35 @@ def learner_config(
     return tcfg
 
 
+# (option, lowest, highest, lowest allowed itself): finite, in range, checked before the run
+# folder or the teacher is touched (an infinite noise made the learner's weights NaN)
+TRANSFER_RANGES = (
+    ("noise_std", 0.0, 10.0, True),
+    ("theta_m", 0.0, 10_000.0, False),
+    ("policy_temperature", 0.0, 1000.0, False),
+    ("prefill_episodes", 0, 100_000, True),
+)
+
+
+def check_transfer_numbers(opts: dict) -> None:
+    """Each numeric transfer option finite and within ``TRANSFER_RANGES`` (None: the default)."""
+    import math
+
+    for key, low, high, closed in TRANSFER_RANGES:
+        value = opts.get(key)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise BadInputError(f"{key} must be a number, not {value!r}")
+        above = value >= low if closed else value > low
+        if not (math.isfinite(value) and above and value <= high):
+            bound = ">=" if closed else ">"
+            raise BadInputError(
+                f"--{key.replace('_m', '').replace('_', '-')} must be finite, {bound} {low:g} and "
+                f"<= {high:g}, not {value!r}"
+            )
+
+
 def run_transfer(
     run: RunDir,
     teacher: RunDir,
@@ -139,6 +168,7 @@ def run_transfer(
     until = opts["advice_episodes"]
     if until is not None and (isinstance(until, bool) or not isinstance(until, int) or until < 1):
         raise BadInputError(f"advice_episodes must be a whole number >= 1 or None, not {until!r}")
+    check_transfer_numbers(opts)
     teacher_cfg, scenario = check_teacher(
         teacher, scenario_cfg, bool(topts.get("allow_city_mismatch", False))
     )
