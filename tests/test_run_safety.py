@@ -217,42 +217,31 @@ def _fake_factory(write_checkpoint: bool, exc: BaseException):
     return Failing
 
 
+def _replace_run1(work: Path, stored: dict, factory) -> None:
+    """``--force`` over run1 with the stored settings and ``factory``'s trainer."""
+    from uavtl_cli.training.api import run_training
+
+    target = prepare_run(work, "run1", resume=False, force=True)
+    run_training(
+        target, stored["scenario"], stored["training"], "sub6", "cpu", True, False, factory
+    )
+
+
 @pytest.mark.parametrize("exc", [RuntimeError("late"), KeyboardInterrupt()])
 def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_back(
     trained, tmp_path, exc
 ):
-    from uavtl_cli.training.api import run_training
-
     work, run = _copy_run(trained, tmp_path)
     before = _snapshot(run)
     stored = RunDir(run).read_config()
-    target = prepare_run(work, "run1", resume=False, force=True)
     with pytest.raises(type(exc)):
-        run_training(
-            target,
-            stored["scenario"],
-            stored["training"],
-            "sub6",
-            "cpu",
-            True,
-            False,
-            trainer_factory=_fake_factory(False, exc),
-        )
+        _replace_run1(work, stored, _fake_factory(False, exc))
     assert _snapshot(run) == before
     assert not (work / "runs" / ".run1.replaced").exists()
 
     # once the new run has a checkpoint it is the run, and the old one is gone
     with pytest.raises(RuntimeError):
-        run_training(
-            prepare_run(work, "run1", resume=False, force=True),
-            stored["scenario"],
-            stored["training"],
-            "sub6",
-            "cpu",
-            True,
-            False,
-            trainer_factory=_fake_factory(True, RuntimeError("after a checkpoint")),
-        )
+        _replace_run1(work, stored, _fake_factory(True, RuntimeError("after a checkpoint")))
     assert (run / "checkpoints" / "latest.pt").read_bytes() == b"new"
     assert not (work / "runs" / ".run1.replaced").exists()
 

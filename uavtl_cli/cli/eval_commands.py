@@ -18,6 +18,13 @@ from uavtl_cli.config.schema import MAX_EVAL_EPISODES, MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS
 
+d_th_option = click.option(
+    "--d-th",
+    "d_th",
+    type=click.IntRange(min=0, max=MAX_FAILURE_BUDGET),
+    default=None,
+    help="Failure budget d_th. [default: the scenario's, 10]",
+)
 band_option = click.option(
     "--band",
     type=click.Choice(["sub6", "mmwave"]),
@@ -72,13 +79,7 @@ def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> 
     default=None,
     help="Evaluation episodes from the fixed starts. [default: 500]",
 )
-@click.option(
-    "--d-th",
-    "d_th",
-    type=click.IntRange(min=0, max=MAX_FAILURE_BUDGET),
-    default=None,
-    help="Failure budget d_th. [default: the scenario's, 10]",
-)
+@d_th_option
 @click.option(
     "--eval-seed",
     type=click.IntRange(min=0),
@@ -378,13 +379,7 @@ def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
     show_default=True,
     help="How many of the evaluation starts to draw.",
 )
-@click.option(
-    "--d-th",
-    "d_th",
-    type=click.IntRange(min=0, max=MAX_FAILURE_BUDGET),
-    default=None,
-    help="Failure budget.",
-)
+@d_th_option
 @click.option(
     "--out",
     type=click.Path(dir_okay=False),
