@@ -9,7 +9,6 @@ episode on resume, so no episode is lost or logged twice.
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -31,33 +30,18 @@ from uavtl_cli.signals import raise_if_interrupted
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.sim.world import World, sample_far_starts, sample_starts
 from uavtl_cli.training.curriculum import resolve_long_starts
+from uavtl_cli.training.logs import (
+    EPISODE_COLUMNS,
+    EVAL_COLUMNS,
+    SELECT_COLUMNS,
+    CsvLog,
+    check_logs_reach,
+    logged_episodes,
+    truncate_csv,
+)
 from uavtl_cli.training.probe_starts import ProbeStarts
 from uavtl_cli.training.runs import RunDir
 
-EPISODE_COLUMNS = [
-    "episode",
-    "steps",
-    "return",
-    "cost",
-    "failures",
-    "success",
-    "violation",
-    "teacher_share",
-    "eps",
-    "wall_s",
-]
-EVAL_COLUMNS = [
-    "episode",
-    "success_rate",
-    "normalized_success",
-    "oracle_success_rate",
-    "mean_steps",
-    "mean_failures",
-    "violation_rate",
-    "timeout_rate",
-    "wall_s",
-]
-SELECT_COLUMNS = ["episode", "success_rate", "violation_rate", "timeout_rate", "best"]
 CHECKPOINT_FORMAT = 1
 
 
@@ -101,84 +85,6 @@ def load_modules(agent, state: dict) -> None:
     modules = state["modules"] if "modules" in state else state["agent"]["modules"]
     for n, m in agent.modules().items():
         m.load_state_dict(modules[n])
-
-
-def _truncate_csv(path: Path, columns: list[str], keep_through: int) -> None:
-    """Rewrite ``path`` keeping rows with episode <= ``keep_through`` (header always)."""
-    rows = _csv_rows(path, columns)
-    rows = [r for r in rows if int(r["episode"]) <= keep_through]
-    lines = [",".join(columns)] + [",".join(r[c] for c in columns) for r in rows]
-    atomic_write_text(path, "\n".join(lines) + "\n")
-
-
-def _csv_rows(path: Path, columns: list[str] | None = None) -> list[dict]:
-    """The rows of one of a run's logs (none when it is missing); a damaged log, or one
-    without ``columns`` in its header, is a one-line error that leaves the file as it is."""
-    if not path.is_file():
-        return []
-    try:
-        with path.open(newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
-            rows = list(reader)
-            header = reader.fieldnames or []
-        missing = [c for c in columns or [] if c not in header]
-        if missing and (rows or header):
-            raise ValueError(f"no column {missing[0]}")
-        for r in rows:
-            int(r["episode"])
-            if None in r or None in r.values():
-                raise ValueError("a row of another width")
-    except (OSError, ValueError, KeyError, TypeError, csv.Error) as exc:
-        why = str(exc) if str(exc).startswith("no column") else type(exc).__name__
-        raise BadInputError(f"{path}: damaged run log ({why})") from None
-    return rows
-
-
-def _check_logs_reach(run, done: int) -> None:
-    """A resumed run's logs must hold every episode its checkpoint has done (rows are flushed
-    before the checkpoint is written), else resuming would leave a hole in them."""
-    logged = [
-        int(r["episode"])
-        for r in _csv_rows(run.episodes_csv, EPISODE_COLUMNS)
-        if int(r["episode"]) < done
-    ]
-    if logged != list(range(done)):
-        raise BadInputError(
-            f"{run.episodes_csv}: holds {len(logged)} of the {done} episodes that "
-            f"{run.checkpoint.name} has done; cannot resume (use --force to train it again)"
-        )
-    if not any(int(r["episode"]) == 0 for r in _csv_rows(run.evals_csv, EVAL_COLUMNS)):
-        raise BadInputError(f"{run.evals_csv}: no evaluation at episode 0; cannot resume")
-
-
-def _logged_episodes(path: Path) -> int:
-    """How many training episodes ``metrics/episodes.csv`` holds (its last episode + 1)."""
-    return max((int(r["episode"]) + 1 for r in _csv_rows(path)), default=0)
-
-
-class CsvLog:
-    """Append-only CSV with a flush per row (the checkpoint is written after the rows)."""
-
-    def __init__(self, path: Path, columns: list[str]):
-        self.columns = columns
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = path.open("a", newline="")
-        self.writer = csv.DictWriter(self.file, fieldnames=columns, lineterminator="\n")
-
-    def write(self, row: dict) -> None:
-        self.writer.writerow({c: _fmt(row[c]) for c in self.columns})
-        self.file.flush()
-
-    def close(self) -> None:
-        self.file.close()
-
-
-def _fmt(v) -> str:
-    if isinstance(v, bool | np.bool_):
-        return str(int(v))
-    if isinstance(v, float | np.floating):
-        return repr(float(v))
-    return str(v)
 
 
 class Trainer:
@@ -278,9 +184,9 @@ class Trainer:
                     )
                 self.probe.load_state(state["probe"])
             done = self.agent.episode
-            _check_logs_reach(self.run, done)
+            check_logs_reach(self.run, done)
         else:
-            logged = _logged_episodes(self.run.episodes_csv)
+            logged = logged_episodes(self.run.episodes_csv)
             # the first checkpoint follows episode checkpoint_every - 1's row: with more rows
             # it was written and is gone, and restarting would drop the history
             if logged > self.cfg["checkpoint_every"] or self.run.final_eval.is_file():
@@ -288,9 +194,9 @@ class Trainer:
                     f"run '{self.run.name}': {self.run.checkpoint} is missing but its logs hold "
                     f"{logged} episodes; cannot resume (use --force to train it again)"
                 )
-        _truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
-        _truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
-        _truncate_csv(self.run.select_csv, SELECT_COLUMNS, done if done else -1)
+        truncate_csv(self.run.episodes_csv, EPISODE_COLUMNS, done - 1)
+        truncate_csv(self.run.evals_csv, EVAL_COLUMNS, done if done else -1)
+        truncate_csv(self.run.select_csv, SELECT_COLUMNS, done if done else -1)
         if done == 0:
             self.run.best_checkpoint.unlink(missing_ok=True)
         return done
