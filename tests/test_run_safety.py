@@ -329,3 +329,57 @@ def test_transfer_numbers_must_be_finite_and_in_range():
     ):
         with pytest.raises(BadInputError, match="must be finite"):
             check_transfer_numbers(bad)
+
+
+# ----------------------------------------------------------------------------- third audit
+
+
+def test_a_replacement_cut_short_keeps_its_backup_and_says_so(trained, tmp_path):
+    """After a SIGKILL mid-replacement, runs/.run1.replaced holds the old run: a second --force
+    must not delete it, and listing the runs must not trip over it."""
+    _, scen, small, _ = trained
+    work, run = _copy_run(trained, tmp_path)
+    backup = work / "runs" / ".run1.replaced"
+    shutil.copytree(run, backup)
+    before = _snapshot(backup)
+    res = run_uavtl(
+        "train",
+        "--scenario",
+        str(scen),
+        "--config",
+        str(small),
+        "--name",
+        "run1",
+        "--force",
+        workdir=work,
+    )
+    _one_line_error(res, ".run1.replaced holds the old run")
+    assert _snapshot(backup) == before
+    from uavtl_cli.training.runs import existing_runs
+
+    assert existing_runs(work) == ["run1"]
+
+
+def test_transfer_to_the_teachers_own_name_is_refused(trained, tmp_path):
+    work, run = _copy_run(trained, tmp_path)
+    before = _snapshot(run)
+    res = run_uavtl("transfer", "--teacher", "run1", "--name", "run1", "--force", workdir=work)
+    _one_line_error(res, "the teacher's own run")
+    assert _snapshot(run) == before
+
+
+def test_learner_overrides_are_validated_like_a_training_config():
+    from uavtl_cli.transfer.api import check_transfer_numbers, learner_config
+
+    teacher = resolve_training({"algo": "dueling"})
+    for kwargs in (
+        {"overrides": {"episodes": 10**20}},
+        {"overrides": {"seed": -1}},
+        {"overrides": {}, "epsilon_start": float("nan")},
+    ):
+        with pytest.raises(BadInputError):
+            learner_config(teacher, weights=True, **kwargs)
+    assert learner_config(teacher, {"episodes": 7}, True, epsilon_start=0.3)["episodes"] == 7
+    for bad in ({"policy_temperature": 1e-300}, {"advice_episodes": 10**20}):
+        with pytest.raises(BadInputError, match="must be finite"):
+            check_transfer_numbers(bad)

@@ -196,6 +196,8 @@ def transfer(
             raise BadInputError("--advice-episodes limits the advice that --no-advice turns off")
         if env and scenario_file:
             raise BadInputError("--env and --scenario exclude each other: the file names its city")
+        if name is not None and name == teacher:
+            raise BadInputError(f"--name {name} is the teacher's own run; name the learner apart")
         teacher_run = find_run(workdir, teacher)
         scenario_cfg = (
             load_scenario(None if scenario_file else env, scenario_file)

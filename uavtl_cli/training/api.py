@@ -26,7 +26,9 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
     from uavtl_cli.training.runs import (
         RunDir,
         existing_runs,
+        interrupted_replacement,
         next_run_name,
+        replaced_backup,
         runs_root,
         validate_run_name,
     )
@@ -45,6 +47,8 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
                 f"run '{name}' exists; use --resume to continue it or --force to replace it"
             )
         if force:  # removed when the new run is written, after its inputs are checked
+            if replaced_backup(run.root).exists():
+                raise interrupted_replacement(run.root)
             run = RunDir(run.root, replace=True)
     elif resume:
         runs = existing_runs(workdir)

@@ -41,7 +41,10 @@ def existing_runs(workdir: Path) -> list[str]:
     root = runs_root(workdir)
     if not root.is_dir():
         return []
-    return sorted((p.name for p in root.iterdir() if (p / "config.yaml").is_file()), key=_natural)
+    return sorted(
+        (p.name for p in root.iterdir() if is_safe_name(p.name) and (p / "config.yaml").is_file()),
+        key=_natural,
+    )
 
 
 def _natural(name: str):
@@ -139,6 +142,19 @@ def _config_problem(data) -> str | None:
     return None
 
 
+def replaced_backup(root: Path) -> Path:
+    """Where ``replacing`` keeps the run it replaces (no run name starts with '.')."""
+    return root.with_name(f".{root.name}.replaced")
+
+
+def interrupted_replacement(root: Path) -> BadInputError:
+    """The error for a replacement that a SIGKILL cut short: the backup holds the old run."""
+    return BadInputError(
+        f"a --force replacement of run '{root.name}' was cut short: "
+        f"{replaced_backup(root)} holds the old run; move it back to {root} or delete it"
+    )
+
+
 @contextmanager
 def replacing(run: RunDir):
     """The folder of a run that ``--force`` replaces, for writing the new run into: the old
@@ -148,9 +164,9 @@ def replacing(run: RunDir):
     if not (run.replace and run.root.exists()):
         yield RunDir(run.root)
         return
-    backup = run.root.with_name(f".{run.name}.replaced")
+    backup = replaced_backup(run.root)
     if backup.exists():
-        shutil.rmtree(backup)
+        raise interrupted_replacement(run.root)
     os.replace(run.root, backup)
     new = RunDir(run.root)
     try:

@@ -104,7 +104,10 @@ def learner_config(
                     f"architecture ({theirs} -> {ours}); weight transfer needs the same"
                 )
         check_combinations(tcfg, config_source)
-    tcfg.update({k: v for k, v in overrides.items() if v is not None})
+    # validated as a training config's keys are (bounds, finite): --episodes 10**20 was stored
+    merge_validated(
+        TRAIN_SCHEMA, tcfg, {k: v for k, v in overrides.items() if v is not None}, "command line"
+    )
     if weights:
         tcfg["robust"]["init_steps"] = 0
         tcfg["dueling"]["epsilon_start"] = tcfg["dueling"]["epsilon_end"]
@@ -114,7 +117,9 @@ def learner_config(
         if "explore_temperature" not in given:
             tcfg["dueling"]["explore_temperature"] = DUELING_EXPLORE_TEMPERATURE
     if epsilon_start is not None:
-        tcfg["dueling"]["epsilon_start"] = float(epsilon_start)
+        merge_validated(
+            TRAIN_SCHEMA, tcfg, {"dueling": {"epsilon_start": epsilon_start}}, "--learner-epsilon"
+        )
     return tcfg
 
 
@@ -123,8 +128,9 @@ def learner_config(
 TRANSFER_RANGES = (
     ("noise_std", 0.0, 10.0, True),
     ("theta_m", 0.0, 10_000.0, False),
-    ("policy_temperature", 0.0, 1000.0, False),
+    ("policy_temperature", 1e-3, 1000.0, True),  # 1e-300 made the policy's draws NaN
     ("prefill_episodes", 0, 100_000, True),
+    ("advice_episodes", 1, 10_000_000, True),
 )
 
 
