@@ -15,29 +15,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-EPISODE_COLUMNS = [
-    "episode",
-    "steps",
-    "return",
-    "cost",
-    "failures",
-    "success",
-    "violation",
-    "teacher_share",
-    "eps",
-    "wall_s",
-]
-EVAL_COLUMNS = [
-    "episode",
-    "success_rate",
-    "normalized_success",
-    "oracle_success_rate",
-    "mean_steps",
-    "mean_failures",
-    "violation_rate",
-    "timeout_rate",
-    "wall_s",
-]
+from uavtl_cli.training.logs import EPISODE_COLUMNS, EVAL_COLUMNS
+
 ENVS = ("highrise", "urban")
 ALGOS = ("robust", "dueling")
 SEEDS = (0, 1)
