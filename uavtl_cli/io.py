@@ -58,3 +58,10 @@ def load_user_yaml(text: str):
             return super().construct_mapping(node, deep)
 
     return yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+def duplicate_key_problem(exc: Exception) -> str:
+    """The "duplicate key 'x'" of a ``load_user_yaml`` error, else "" (other YAML errors are
+    reported by their line alone)."""
+    problem = getattr(exc, "problem", None) or ""
+    return problem if problem.startswith("duplicate key") else ""

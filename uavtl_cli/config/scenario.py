@@ -18,7 +18,7 @@ import yaml
 
 from uavtl_cli.config.schema import MAP_SECTIONS, SCHEMA, Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.io import is_safe_name, load_user_yaml
+from uavtl_cli.io import duplicate_key_problem, is_safe_name, load_user_yaml
 
 _FLOAT_TEXT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 
@@ -46,8 +46,8 @@ def _read_yaml(text: str, source: str) -> dict[str, Any]:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or ""
-        detail = f": {problem}" if problem.startswith("duplicate key") else ""
+        problem = duplicate_key_problem(exc)
+        detail = f": {problem}" if problem else ""
         raise BadInputError(f"{source}: malformed YAML{where}{detail}") from None
     if data is None:
         data = {}

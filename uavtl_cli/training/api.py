@@ -7,7 +7,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.io import load_user_yaml
+from uavtl_cli.io import duplicate_key_problem, load_user_yaml
 
 
 def resolve_device(device: str) -> str:
@@ -67,8 +67,8 @@ def read_config_file(config_file: str) -> dict:
     except OSError as exc:
         raise BadInputError(f"{config_file}: cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or ""
-        detail = f" ({problem})" if problem.startswith("duplicate key") else ""
+        problem = duplicate_key_problem(exc)
+        detail = f" ({problem})" if problem else ""
         raise BadInputError(f"{config_file}: malformed YAML{detail}") from None
     if not isinstance(data, dict):
         raise BadInputError(f"{config_file}: expected a mapping of training keys")

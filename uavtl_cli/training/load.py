@@ -34,7 +34,12 @@ def load_trained(
     band; the city map is built or reused from the stored scenario."""
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
     from uavtl_cli.sim.world import world_from_city
-    from uavtl_cli.training.loop import load_checkpoint, load_modules, make_agent
+    from uavtl_cli.training.loop import (
+        STATE_MISMATCH,
+        load_checkpoint,
+        load_modules,
+        make_agent,
+    )
 
     config = run.read_config()
     if checkpoint not in CHECKPOINTS:
@@ -57,7 +62,7 @@ def load_trained(
             agent.load_state_dict(state["agent"])
         else:
             load_modules(agent, state)
-    except (KeyError, ValueError, TypeError, RuntimeError, AttributeError) as exc:
+    except STATE_MISMATCH as exc:
         raise BadInputError(
             f"{path}: does not fit run '{run.name}''s agent ({type(exc).__name__})"
         ) from None

@@ -43,6 +43,8 @@ from uavtl_cli.training.probe_starts import ProbeStarts
 from uavtl_cli.training.runs import RunDir
 
 CHECKPOINT_FORMAT = 1
+# what loading a checkpoint of another agent (algorithm, architecture) into this one raises
+STATE_MISMATCH = (KeyError, ValueError, TypeError, RuntimeError, AttributeError)
 
 
 def make_agent(tcfg: dict, world: World, device: str):
@@ -172,7 +174,7 @@ class Trainer:
                     "episode": int(state["loop"].get("best_episode", -1)),
                 }
                 self.load_extra_state(state.get("extra", {}))
-            except (KeyError, ValueError, TypeError, RuntimeError, AttributeError) as exc:
+            except STATE_MISMATCH as exc:
                 raise BadInputError(
                     f"{self.run.checkpoint}: does not fit this run's agent ({type(exc).__name__})"
                 ) from None
