@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from uavtl_cli.config.scenario import resolve
+from uavtl_cli.config.training import resolve_training
 from uavtl_cli.training.logs import EPISODE_COLUMNS, EVAL_COLUMNS
 
 ENVS = ("highrise", "urban")
@@ -112,13 +114,19 @@ def write_run(root: Path, r: FixtureRun, level: float, rng: np.random.Generator)
     config = {
         "env": r.env,
         "band": r.band,
-        "scenario": {
-            "name": r.env,
-            "seed": 0,
-            "mission": {"failure_budget": r.d_th, "max_steps": 100},
-            "evaluation": {"episodes": 500, "seed": 20220501},
-        },
-        "training": {"algo": r.algo, "seed": r.seed, "episodes": EPISODES, "eval_every": 50},
+        # resolved like a real run's (uavtl checks a stored config's values when it reads it)
+        "scenario": resolve(
+            {
+                "name": r.env,
+                "seed": 0,
+                "mission": {"failure_budget": r.d_th, "max_steps": 100},
+                "evaluation": {"episodes": 500, "seed": 20220501},
+            },
+            "fixture",
+        ),
+        "training": resolve_training(
+            {"algo": r.algo, "seed": r.seed, "episodes": EPISODES, "eval_every": 50}
+        ),
     }
     if r.kind == "transfer":
         config["transfer"] = {

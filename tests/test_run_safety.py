@@ -4,6 +4,7 @@ checkpoints are one-line errors that leave the files as they were."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -121,6 +122,44 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
 
 
 @pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda c: c["scenario"].update(area_m=-1), "scenario: key 'area_m'"),
+        (lambda c: c["scenario"].pop("mission"), "no 'scenario.mission' section"),
+        (lambda c: c["scenario"]["sites"].update(positions_m=[[1e6, 0]]), "outside"),
+        (lambda c: c["training"]["robust"].update(q_hidden="abc"), "robust.q_hidden"),
+        (lambda c: c["training"].update(batch_size=0), "training: key 'batch_size'"),
+        (lambda c: c["training"].pop("dueling"), "no 'training.dueling' section"),
+    ],
+)
+def test_a_wrong_value_in_a_stored_config_is_one_line(trained, tmp_path, edit, needle):
+    """A value edited by hand into a run's config.yaml is named before anything runs on it
+    (it crashed with an internal error deep in training or evaluation)."""
+    work, run = _copy_run(trained, tmp_path)
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    edit(config)
+    (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    before = _snapshot(run)
+    for args in (
+        ["eval", "--run", "run1", "--episodes", "5"],
+        ["train", "--name", "run1", "--resume"],
+    ):
+        _one_line_error(run_uavtl(*args, workdir=work), "damaged run config", needle)
+    assert _snapshot(run) == before
+
+
+def test_a_stored_config_keeps_keys_the_schema_dropped_and_lacks_keys_it_added(trained, tmp_path):
+    """Older runs: a key the schema no longer has is skipped, one added since is not required;
+    the values the run reads are its own."""
+    work, run = _copy_run(trained, tmp_path)
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    config["training"]["robust"]["a_key_of_long_ago"] = 1
+    del config["training"]["long_start_share"]
+    (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    assert RunDir(run).read_config() == config
+
+
+@pytest.mark.parametrize(
     ("extra", "needle"),
     [
         (["--run", "run1", "--band", "mmwave"], "drop --band"),
@@ -133,6 +172,29 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
 def test_eval_refuses_options_it_would_ignore(trained, extra, needle):
     _, _, _, work = trained
     _one_line_error(run_uavtl("eval", *extra, workdir=work), needle)
+
+
+def test_eval_of_every_run_skips_one_it_cannot_load(trained, tmp_path):
+    """With no run named, a damaged run and one without a checkpoint yet are skipped with a
+    warning each (as ``report`` does); a named one, or none loadable, is an error."""
+    work, run = _copy_run(trained, tmp_path)
+    shutil.copytree(run, run.with_name("run2"))
+    (run.with_name("run2") / "config.yaml").write_text("- not a config\n")
+    shutil.copytree(run, run.with_name("run3"))
+    (run.with_name("run3") / "checkpoints" / "latest.pt").unlink()
+    res = run_uavtl("eval", "--episodes", "5", "--out", str(tmp_path / "ev"), workdir=work)
+    assert res.returncode == 0, res.stderr
+    warnings = [line for line in res.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 2, res.stderr
+    assert "run2" in res.stderr and "damaged run config" in res.stderr
+    assert "run 'run3' has no checkpoint yet" in res.stderr
+    rows = json.loads((tmp_path / "ev" / "eval.json").read_text())["rows"]
+    assert [r["run"] for r in rows if r.get("run")] == ["run1"]
+
+    _one_line_error(run_uavtl("eval", "--run", "run2", workdir=work), "damaged run config")
+    shutil.rmtree(run)
+    res = run_uavtl("eval", "--episodes", "5", workdir=work)
+    _one_line_error(res, "no run in", "could be evaluated", "(and 1 more runs)")
 
 
 @pytest.fixture(scope="module")
@@ -282,6 +344,7 @@ def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
         ["eval", "--policy", "oracle", "--checkpoint", "best"],
         ["plot-paths", "--out", "paths.txt"],
         ["reproduce", "--dry-run", "--seeds", "100000000"],
+        ["reproduce", "--dry-run", "--ray-address", "auto"],  # without --backend ray
         ["train", "--env", "urban", "--scenario", "x.yaml"],
     ],
 )

@@ -17,6 +17,7 @@ from pathlib import Path
 import yaml
 
 from uavtl_cli import __version__
+from uavtl_cli.config.stored import stored_value_problem
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import atomic_write_text, is_safe_name
 
@@ -126,8 +127,9 @@ class RunDir:
 
 
 def _config_problem(data) -> str | None:
-    """What a stored run config lacks (None when its sections are there). The values are the
-    run's own and are not re-resolved: older runs hold older defaults."""
+    """What is wrong with a stored run config (None when its sections are there and its values
+    pass the current checks). The values are checked, not re-resolved: older runs hold older
+    defaults."""
     if not isinstance(data, dict):
         return "not a mapping"
     for key in ("scenario", "training"):
@@ -139,7 +141,7 @@ def _config_problem(data) -> str | None:
         return "training.algo is not robust or dueling"
     if "transfer" in data and not isinstance(data["transfer"], dict):
         return "'transfer' is not a mapping"
-    return None
+    return stored_value_problem(data)
 
 
 def replaced_backup(root: Path) -> Path:

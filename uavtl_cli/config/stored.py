@@ -1,0 +1,58 @@
+"""Check the values of a run folder's stored ``config.yaml`` against the current schemas.
+
+A stored config is written by uavtl, so a wrong value in it was edited by hand; without this
+check it surfaced as a crash deep in training or evaluation. Only the check uses the schema:
+the run keeps its own values, because older runs hold older defaults. Keys the schema no longer
+has are skipped, and keys added since take their defaults, for the check only.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from uavtl_cli.config.scenario import resolve
+from uavtl_cli.config.schema import SCHEMA, Field, Schema
+from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
+from uavtl_cli.errors import BadInputError
+
+
+def _known_part(schema: Schema, data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` without the keys ``schema`` no longer has (at every level)."""
+    known = {}
+    for key, value in data.items():
+        node = schema.get(key) if isinstance(key, str) else None
+        if node is None:
+            continue
+        is_section = not isinstance(node, Field) and isinstance(value, dict)
+        known[key] = _known_part(node, value) if is_section else value
+    return known
+
+
+def _missing_section(schema: Schema, data: dict[str, Any], where: str) -> str | None:
+    """The first section of ``schema`` that ``data`` lacks: every run config has held them
+    all, so a missing one was deleted (and would crash whatever reads it)."""
+    for key, node in schema.items():
+        if not isinstance(node, Field) and not isinstance(data.get(key), dict):
+            return f"no '{where}.{key}' section"
+    return None
+
+
+def stored_value_problem(config: dict[str, Any]) -> str | None:
+    """What is wrong with a stored config's values (None when they pass the current checks).
+    ``config`` has its sections (``scenario``, ``training``) as mappings."""
+    scenario, training = config["scenario"], config["training"]
+    problem = _missing_section(SCHEMA, scenario, "scenario") or _missing_section(
+        TRAIN_SCHEMA, training, "training"
+    )
+    if problem:
+        return problem
+    try:
+        resolve(_known_part(SCHEMA, scenario), "scenario")
+        resolve_training(_known_part(TRAIN_SCHEMA, training), "training")
+        if "transfer" in config:
+            from uavtl_cli.transfer.api import check_transfer_numbers  # imports training
+
+            check_transfer_numbers(config["transfer"])
+    except BadInputError as exc:
+        return str(exc)
+    return None
