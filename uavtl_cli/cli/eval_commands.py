@@ -141,7 +141,8 @@ def eval_command(
     so the normalised success is success / oracle success on the same starts (spec 11). With
     --run, each run is evaluated on its own city and band, beside the oracle, greedy and random
     yardsticks of that city and band. With neither --policy nor --run, every run in the work
-    directory is evaluated that way (or, when there are none, the three yardsticks).
+    directory is evaluated that way (or, when there are none, the three yardsticks); a run
+    that cannot be loaded yet (no checkpoint) or is damaged is skipped with a warning.
     --compare TL_RUN SCRATCH_RUN rolls nothing out: it computes the transfer metrics of two
     runs from their logs (docs/transfer-metrics.md) and writes compare.json/csv/md/tex.
 
@@ -169,7 +170,9 @@ def eval_command(
     names = [] if policies else (list(runs) or existing_runs(Path(workdir)))
     if names:
         _check_run_options(bool(runs))
-        rows = _eval_runs(Path(workdir), names, episodes, d_th, eval_seed, checkpoint)
+        rows = _eval_runs(
+            Path(workdir), names, episodes, d_th, eval_seed, checkpoint, skip_bad=not runs
+        )
         default_out = Path(workdir) / "eval" / ("runs" if not runs else results_folder_name(runs))
     else:  # yardsticks: the named ones, or all three when there is nothing else to evaluate
         rows = _eval_yardsticks(
@@ -275,18 +278,37 @@ def _eval_yardsticks(
 
 
 def _eval_runs(
-    workdir: Path, names, episodes, d_th, eval_seed, checkpoint: str = "latest"
+    workdir: Path,
+    names,
+    episodes,
+    d_th,
+    eval_seed,
+    checkpoint: str = "latest",
+    skip_bad: bool = False,
 ) -> list[dict]:
-    """Each run with the yardsticks of its (city, band), yardsticks once per group."""
+    """Each run with the yardsticks of its (city, band), yardsticks once per group. With
+    ``skip_bad`` (every run of the work directory, none named) a run that cannot be loaded, a
+    damaged one or one without a checkpoint yet, is skipped with a warning, as ``report``
+    does, instead of stopping the others."""
     from dataclasses import replace
 
     from uavtl_cli.evaluation.evaluate import evaluate
     from uavtl_cli.policies import YARDSTICKS, make_yardstick
     from uavtl_cli.training.load import find_run, load_trained
+    from uavtl_cli.training.runs import runs_root
 
     groups: dict[tuple, dict] = {}
+    skipped: list[BadInputError] = []
     for name in names:
-        agent, world, config = load_trained(find_run(workdir, name), workdir, checkpoint=checkpoint)
+        try:
+            agent, world, config = load_trained(
+                find_run(workdir, name), workdir, checkpoint=checkpoint
+            )
+        except BadInputError as exc:
+            if not skip_bad:
+                raise
+            skipped.append(exc)
+            continue
         if d_th is not None:
             world = replace(world, failure_budget=d_th)
         key = (world.config_sha256, world.band, world.failure_budget)
@@ -299,6 +321,13 @@ def _eval_runs(
             },
         )
         group["policies"].append(agent)
+    if skipped and not groups:
+        more = f" (and {len(skipped) - 1} more runs)" if len(skipped) > 1 else ""
+        raise BadInputError(
+            f"no run in {runs_root(workdir)} could be evaluated: {skipped[0]}{more}"
+        )
+    for exc in skipped:
+        click.echo(f"warning: skipped a run: {exc}", err=True)
     rows: list[dict] = []
     for group in groups.values():
         ev = group["ev"]

@@ -85,11 +85,13 @@ def reproduce(profile, envs, seeds, workers, backend, ray_address, dry_run, quie
       uavtl reproduce --envs highrise --workers 2
       uavtl reproduce --backend ray --ray-address auto
     """
+    from uavtl_cli.reproduce.backends import check_address
     from uavtl_cli.reproduce.graph import build_graph, plan
     from uavtl_cli.reproduce.runner import FAILED, SKIPPED, state_table
     from uavtl_cli.reproduce.runner import reproduce as run
 
     workdir = Path(workdir)
+    check_address(backend, ray_address)
     if dry_run:
         the_plan = plan(build_graph(profile, envs, seeds), workdir)
         _print_plan(the_plan, profile)

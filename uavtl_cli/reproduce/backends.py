@@ -296,13 +296,18 @@ class InlineBackend:
         pass
 
 
+def check_address(name: str, address: str | None) -> None:
+    """A Ray address means nothing to another backend (checked for ``--dry-run`` too)."""
+    if address and name != "ray":
+        raise BadInputError("--ray-address needs --backend ray")
+
+
 def make_backend(name: str, workers: int | None = None, address: str | None = None):
     """local, ray or inline (the last for tests; not offered by the command)."""
     if name == "inline":
         return InlineBackend()
     if name == "local":
-        if address:
-            raise BadInputError("--ray-address needs --backend ray")
+        check_address(name, address)
         return LocalBackend(workers)
     if name == "ray":
         return RayBackend(workers, address)
