@@ -358,3 +358,13 @@ def test_a_run_made_by_hand_with_the_default_curriculum_is_reused(tmp_path):
     other = Job(job.id, job.kind, job.output, {**job.config, "training": uniform}, job.deps)
     problem = jobs_module.stored_config_problem(other, tmp_path)
     assert "training.long_start_share: 0.0 here, 0.3 stored" in problem
+
+
+def test_a_second_sweep_on_one_work_directory_is_refused(tmp_path):
+    """Two sweeps would train the same run folders at once; the second stops before any job."""
+    from uavtl_cli.reproduce.runner import workdir_lock
+
+    busy = rf"another uavtl reproduce .*\(pid {os.getpid()}\)"
+    with workdir_lock(tmp_path), pytest.raises(BadInputError, match=busy):
+        reproduce(tmp_path, TINY, workers=1, quiet=True, scenarios=SCENARIOS)
+    assert not (tmp_path / "runs").exists()

@@ -446,3 +446,37 @@ def test_learner_overrides_are_validated_like_a_training_config():
     for bad in ({"policy_temperature": 1e-300}, {"advice_episodes": 10**20}):
         with pytest.raises(BadInputError, match="must be finite"):
             check_transfer_numbers(bad)
+
+
+def test_a_run_in_use_by_another_process_is_refused(trained, tmp_path):
+    """A second process on a run that one is training (a --resume typed in another terminal)
+    is refused before it touches the folder; the lock goes when its holder ends."""
+    import os
+
+    from uavtl_cli.training.runs import run_lock
+
+    work, run = _copy_run(trained, tmp_path)
+    before = _snapshot(run)
+    with run_lock(run):  # this test process plays the training one
+        for args in (
+            ["train", "--name", "run1", "--resume"],
+            ["train", "--name", "run1", "--force", "--scenario", str(trained[1])],
+        ):
+            res = run_uavtl(*args, workdir=work)
+            _one_line_error(res, "run 'run1' is in use by another uavtl process", str(os.getpid()))
+        assert _snapshot(run) == before
+    res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
+    assert res.returncode == 0, res.stderr  # finished already: the resume has nothing to do
+
+
+def test_a_run_made_while_the_command_started_is_not_overwritten(tmp_path):
+    """prepare_run saw no folder; another process made the run before the lock was taken."""
+    from uavtl_cli.training.api import run_training
+
+    run = prepare_run(tmp_path, "a", resume=False, force=False)
+    run.root.mkdir(parents=True)
+    (run.root / "config.yaml").write_text("theirs")
+    scenario = resolve(SCENARIO, "test")
+    with pytest.raises(BadInputError, match="just created by another uavtl process"):
+        run_training(run, scenario, resolve_training(SMALL), "sub6", "cpu", True, False)
+    assert (run.root / "config.yaml").read_text() == "theirs"

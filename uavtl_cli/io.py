@@ -1,10 +1,13 @@
-"""Atomic file writes: a temporary file in the same folder, then ``os.replace``."""
+"""Files that other processes may read or write at the same time: atomic writes (a temporary
+file in the same folder, then ``os.replace``) and exclusive locks."""
 
 from __future__ import annotations
 
 import os
 import re
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -23,6 +26,38 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+@contextmanager
+def exclusive_lock(path: str | Path, busy: str) -> Iterator[None]:
+    """Hold an advisory lock on ``path`` (created, holding the holder's pid) or raise
+    ``BadInputError(busy + " (pid N)")`` at once if another process holds it. The lock goes
+    with the process, so a killed holder leaves no stale lock; the file stays. Where ``fcntl``
+    is missing (Windows) nothing is locked."""
+    from uavtl_cli.errors import BadInputError
+
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on the platforms the tests run on
+        yield
+        return
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            pid = handle.read().strip() or "?"
+            raise BadInputError(f"{busy} (pid {pid})") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9._-]+$")

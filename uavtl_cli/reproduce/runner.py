@@ -4,14 +4,11 @@ run resumes from the checkpoints)."""
 
 from __future__ import annotations
 
-import contextlib
-import os
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from uavtl_cli.errors import BadInputError
 from uavtl_cli.reproduce.graph import Plan, build_graph, dependents, plan, priorities
 from uavtl_cli.reproduce.jobs import Executor, Job, Outcome, describe_finished, execute, run_job
 from uavtl_cli.reproduce.profiles import Profile, get_profile
@@ -60,30 +57,13 @@ class Summary:
         return not self.interrupted and not self.failures and not self.count(SKIPPED)
 
 
-@contextlib.contextmanager
 def workdir_lock(workdir: Path):
     """One sweep per work directory: two would train the same run folders at once."""
-    import fcntl
+    from uavtl_cli.io import exclusive_lock
 
-    Path(workdir).mkdir(parents=True, exist_ok=True)
-    path = Path(workdir) / ".reproduce.lock"
-    with open(path, "a+") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.seek(0)
-            pid = handle.read().strip() or "?"
-            raise BadInputError(
-                f"another uavtl reproduce (pid {pid}) is running on {workdir}"
-            ) from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    return exclusive_lock(
+        Path(workdir) / ".reproduce.lock", f"another uavtl reproduce is running on {workdir}"
+    )
 
 
 def _write_log(workdir: Path, job: Job, outcome: Outcome) -> Path | None:

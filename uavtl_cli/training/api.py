@@ -103,7 +103,22 @@ def run_training(
     ``Trainer``; transfer passes the advised learner's); ``extra_config`` adds sections to the
     stored config.yaml (transfer: the teacher and the transfer options). A run that replaces
     another (``--force``) is written inside ``replacing``: the old one comes back if the new
-    one fails before its first checkpoint."""
+    one fails before its first checkpoint. One process at a time trains a run folder
+    (``runs.run_lock``)."""
+    from uavtl_cli.training.runs import run_lock
+
+    with run_lock(run.root):
+        if not (resume or run.replace) and run.config.is_file():  # since prepare_run looked
+            raise BadInputError(f"run '{run.name}' was just created by another uavtl process")
+        return _build_and_train(
+            run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config
+        )
+
+
+def _build_and_train(
+    run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config
+) -> dict | None:
+    """``run_training`` once the run's lock is held."""
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
     from uavtl_cli.progress import band_progress, progress_bar
     from uavtl_cli.sim.world import world_from_city

@@ -19,7 +19,7 @@ import yaml
 from uavtl_cli import __version__
 from uavtl_cli.config.stored import stored_value_problem
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.io import atomic_write_text, is_safe_name
+from uavtl_cli.io import atomic_write_text, exclusive_lock, is_safe_name
 
 
 def validate_run_name(name: str) -> str:
@@ -142,6 +142,16 @@ def _config_problem(data) -> str | None:
     if "transfer" in data and not isinstance(data["transfer"], dict):
         return "'transfer' is not a mapping"
     return stored_value_problem(data)
+
+
+def run_lock(root: Path):
+    """One process per run folder at a time (a second ``--resume`` of a run still training
+    would interleave its logs and checkpoints): a lock beside the folder, ``.NAME.lock``, so
+    that ``replacing`` can move the folder while it is held."""
+    return exclusive_lock(
+        root.with_name(f".{root.name}.lock"),
+        f"run '{root.name}' is in use by another uavtl process",
+    )
 
 
 def replaced_backup(root: Path) -> Path:
