@@ -13,6 +13,8 @@ from tests.cli_helpers import run_uavtl
 from tests.test_budget_test import brute_force
 from tests.test_evaluation import wilson_by_hand
 from uavtl_cli.cli.eval_commands import results_folder_name
+from uavtl_cli.config.scenario import resolve
+from uavtl_cli.config.training import resolve_training
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.transfer_metrics import (
     area_under_curve,
@@ -45,14 +47,15 @@ def make_run(
     transfer: dict | None = None,
     training: dict | None = None,
 ) -> RunDir:
-    """A run folder with only what the metrics read: config, the two logs, final_eval.json."""
+    """A run folder with only the files the metrics read: config (resolved, as a real run's,
+    since reading it checks its values), the two logs, final_eval.json."""
     run = RunDir(workdir / "runs" / name)
     (run.root / "metrics").mkdir(parents=True)
     config = {
         "env": env,
         "band": band,
-        "scenario": SCENARIO,
-        "training": {**TRAINING, **(training or {})},
+        "scenario": resolve(SCENARIO, "test"),
+        "training": resolve_training({**TRAINING, **(training or {})}),
     }
     if transfer is not None:
         config["transfer"] = transfer
@@ -174,7 +177,10 @@ def test_start_interval_counts_the_starts_flown(tmp_path):
     # a rate that is no whole count of the starts, or no start count: no interval
     run = make_run(tmp_path, "b", [0, 100], [0.405, 0.5])
     assert start_interval(run, run.read_config()) is None
-    run = make_run(tmp_path, "c", [0, 100], [0.4, 0.5], training={"eval_starts": None})
+    run = make_run(tmp_path, "c", [0, 100], [0.4, 0.5])
+    config = yaml.safe_load(run.config.read_text())
+    del config["training"]["eval_starts"]  # (a null is refused when the config is read)
+    run.config.write_text(yaml.safe_dump(config))
     assert start_interval(run, run.read_config()) is None
     # every start the oracle solves flown successfully: the upper end stops at 1
     run = make_run(tmp_path, "e", [0, 100], [0.8, 0.8], oracle=0.8)
