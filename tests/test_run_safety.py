@@ -480,3 +480,22 @@ def test_a_run_made_while_the_command_started_is_not_overwritten(tmp_path):
     with pytest.raises(BadInputError, match="just created by another uavtl process"):
         run_training(run, scenario, resolve_training(SMALL), "sub6", "cpu", True, False)
     assert (run.root / "config.yaml").read_text() == "theirs"
+
+
+def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, world):
+    """A run made before ``position_octaves`` existed used the raw position; its stored config
+    lacks the key. Resume and eval both build that agent (resume crashed with KeyError)."""
+    w, scenario = world
+    run = RunDir(tmp_path / "w" / "runs" / "run1")
+    tcfg = resolve_training({**SMALL, "episodes": 9, "position_octaves": 0})
+    write_run_files(run, {"scenario": scenario, "training": tcfg, "band": "sub6"}, "x")
+    Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=7)  # checkpoint at 5
+    config = yaml.safe_load(run.config.read_text())
+    del config["training"]["position_octaves"]
+    run.config.write_text(yaml.safe_dump(config, sort_keys=False))
+    work = tmp_path / "w"
+    res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
+    assert res.returncode == 0, res.stderr
+    assert len((run.root / "metrics" / "episodes.csv").read_text().splitlines()) == 1 + 9
+    res = run_uavtl("eval", "--run", "run1", "--episodes", "5", workdir=work)
+    assert res.returncode == 0, res.stderr

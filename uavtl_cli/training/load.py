@@ -54,7 +54,6 @@ def load_trained(
     city, _ = ensure_city_map(scenario, default_map_path(workdir, scenario), ["sub6", "mmwave"])
     world = world_from_city(city, band or config["band"])
     tcfg = {**config["training"], "robust": {**config["training"]["robust"], "init_steps": 0}}
-    tcfg.setdefault("position_octaves", 0)  # runs made before the key existed used raw inputs
     agent = make_agent(tcfg, world, device)
     state = load_checkpoint(path)
     try:

@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 
 from uavtl_cli import __version__
-from uavtl_cli.config.stored import stored_value_problem
+from uavtl_cli.config.stored import stored_value_problem, with_legacy_values
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import atomic_write_text, exclusive_lock, is_safe_name
 
@@ -111,7 +111,8 @@ class RunDir:
         return self.root / "final_eval_best.json"
 
     def read_config(self) -> dict:
-        """The stored config, checked for the sections every reader needs."""
+        """The stored config, checked (its sections and values), with the values of keys that
+        runs made before them lack (``config.stored.LEGACY_TRAINING``)."""
         try:
             data = yaml.safe_load(self.config.read_text(encoding="utf-8"))
         except UnicodeDecodeError:
@@ -123,7 +124,7 @@ class RunDir:
         problem = _config_problem(data)
         if problem:
             raise BadInputError(f"{self.config}: damaged run config ({problem})")
-        return data
+        return with_legacy_values(data)
 
 
 def _config_problem(data) -> str | None:
