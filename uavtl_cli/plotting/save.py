@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import atomic_path
 
 
 def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
-    """Save ``fig`` to a temporary file beside ``path``, then ``os.replace``; close it."""
+    """Save ``fig`` atomically (``io.atomic_path``) and close it."""
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}.png"
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=".tmp.png") as tmp:  # savefig reads the format off it
+            fig.savefig(tmp, dpi=dpi)
     except OSError as exc:
         raise BadInputError(f"cannot write {path} ({exc.strerror or exc})") from None
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
     return path

@@ -10,7 +10,6 @@ episode on resume, so no episode is lost or logged twice.
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -23,7 +22,7 @@ import torch
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.metrics import evaluation_row
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
-from uavtl_cli.io import atomic_write_text
+from uavtl_cli.io import atomic_path, atomic_write_text
 from uavtl_cli.policies.oracle import oracle_steps
 from uavtl_cli.seeding import rng_for
 from uavtl_cli.signals import raise_if_interrupted
@@ -58,15 +57,9 @@ def make_agent(tcfg: dict, world: World, device: str):
 
 
 def save_checkpoint(path: Path, state: dict) -> None:
-    """torch.save to a temporary file, then os.replace (never a partial checkpoint)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    try:
+    """torch.save atomically (``io.atomic_path``: never a partial checkpoint)."""
+    with atomic_path(path) as tmp:
         torch.save(state, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def load_checkpoint(path: Path) -> dict:
