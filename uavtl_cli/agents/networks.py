@@ -64,7 +64,7 @@ class PositionEncoding(nn.Module):
 
 
 class QNetwork(nn.Module):
-    """Q(s, .) for every action: Q_C and Q_D of the robust agent (64-64-32 -> A)."""
+    """Q(s, .) for every action: Q_C and Q_D of the robust agent (``robust.q_hidden`` -> A)."""
 
     def __init__(self, obs_dim: int, n_actions: int, hidden: Sequence[int], octaves: int = 0):
         super().__init__()

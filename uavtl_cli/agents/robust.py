@@ -1,6 +1,7 @@
 """Lyapunov-based robust DDQN (Chow et al. 2018 SDQN; paper section III-C, appendix A).
 
-Networks: Q_C (cost), Q_D (constraint cost), each 64-64-32 -> A; a policy pi_hat
+Networks: Q_C (cost), Q_D (constraint cost), each ``robust.q_hidden`` wide (128-128-64 by
+default, the paper's 64-64-32 before 2026-12-22) -> A; a policy pi_hat
 (512-256-128-128-64-64-32 -> A, softmax); a target copy of each. The baseline policy pi_B is the
 policy's target copy. Per training step:
 

@@ -250,10 +250,7 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
         raise BadInputError(f"threshold must be in (0, 1], got {threshold!r}")
     if tl.root.resolve() == scratch.root.resolve():
         raise BadInputError(f"TL and scratch run are the same run '{tl.name}'")
-    tl_cfg, sc_cfg = tl.read_config(), scratch.read_config()
-    for run, cfg in ((tl, tl_cfg), (scratch, sc_cfg)):
-        if not isinstance(cfg, dict):
-            raise BadInputError(f"{run.config}: not a uavtl run config")
+    tl_cfg, sc_cfg = tl.read_config(), scratch.read_config()  # checked: a mapping, sections
     warnings = comparability_warnings(tl, tl_cfg, scratch, sc_cfg)
 
     tl_ep, tl_ok, tl_norm = read_eval_curve(tl)

@@ -165,12 +165,10 @@ def _ablation_label(transfer: dict) -> str:
 def read_run(path: Path) -> RunInfo:
     """Classify one run folder and read its metrics. Raises BadInputError when unreadable."""
     run = RunDir(Path(path))
-    config = run.read_config()
-    if not isinstance(config, dict) or "training" not in config:
-        raise BadInputError(f"{run.config}: not a run config (no 'training' key)")
-    scenario = config.get("scenario") or {}
+    config = run.read_config()  # checked: its sections are there, its band sub6 or mmwave
+    scenario = config["scenario"]
     training = config["training"]
-    band = str(config.get("band", "sub6"))
+    band = config["band"]
     transfer = config.get("transfer") or training.get("transfer") or None
     kind = "transfer" if transfer else ("teacher" if band == "sub6" else "scratch")
     final = None

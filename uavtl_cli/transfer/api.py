@@ -36,9 +36,7 @@ def check_teacher(
 ) -> tuple[dict, dict]:
     """(teacher config, learner scenario). The teacher must be a sub6 run with a checkpoint,
     on the learner's city (config hash) unless ``allow_city_mismatch``."""
-    cfg = teacher.read_config()
-    if not isinstance(cfg, dict) or "training" not in cfg or "scenario" not in cfg:
-        raise BadInputError(f"{teacher.config}: not a uavtl run config")
+    cfg = teacher.read_config()  # checked: its sections are there
     if "transfer" in cfg:
         raise BadInputError(f"teacher '{teacher.name}' is itself a transfer run; use a sub6 run")
     if cfg.get("band") != TEACHER_BAND:
