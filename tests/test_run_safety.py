@@ -499,3 +499,20 @@ def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, wor
     assert len((run.root / "metrics" / "episodes.csv").read_text().splitlines()) == 1 + 9
     res = run_uavtl("eval", "--run", "run1", "--episodes", "5", workdir=work)
     assert res.returncode == 0, res.stderr
+
+
+def test_the_library_resumes_refuse_the_other_kind_of_run(trained, tmp_path):
+    """``resume_training`` and ``resume_transfer`` (what ``--resume`` calls) each refuse the
+    other's runs before touching them."""
+    from uavtl_cli.training.api import resume_training
+    from uavtl_cli.transfer.api import resume_transfer
+
+    work, run = _copy_run(trained, tmp_path)
+    before = _snapshot(run)
+    with pytest.raises(BadInputError, match="not a transfer run"):
+        resume_transfer(RunDir(run))
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    (run / "config.yaml").write_text(yaml.safe_dump({**config, "transfer": {"teacher": "t"}}))
+    with pytest.raises(BadInputError, match="is a transfer run"):
+        resume_training(RunDir(run))
+    assert _snapshot(run).keys() == before.keys()

@@ -21,6 +21,20 @@ workdir_option = click.option(
 )
 
 
+RESUME_KEEPS = ("name", "resume", "force", "device", "quiet", "workdir")
+
+
+def refuse_options_on_resume(what: str) -> None:
+    """``--resume`` continues a run with its stored config, so any option that would set
+    something else is refused rather than ignored."""
+    from uavtl_cli.errors import BadInputError
+
+    ctx = click.get_current_context()
+    given = options_given([p.name for p in ctx.command.params if p.name not in RESUME_KEEPS])
+    if given:
+        raise BadInputError(f"--resume continues {what}; drop {', '.join(given)}")
+
+
 def options_given(names) -> list[str]:
     """The options among ``names`` (parameter names) that the user set, on the command line
     or from the environment, as their flags: for refusing options that would be ignored."""

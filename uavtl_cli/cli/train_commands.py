@@ -6,9 +6,15 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, options_given, workdir_option
+from uavtl_cli.cli.common import console, refuse_options_on_resume, workdir_option
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.training.api import prepare_run, resolve_device, run_training, training_config
+from uavtl_cli.training.api import (
+    prepare_run,
+    resolve_device,
+    resume_training,
+    run_training,
+    training_config,
+)
 
 
 @click.command("train")
@@ -93,32 +99,8 @@ def train(
     device = resolve_device(device)
     run = prepare_run(Path(workdir), name, resume, force)
     if resume:
-        given = {
-            k: v
-            for k, v in (
-                ("algo", algo),
-                ("episodes", episodes),
-                ("seed", seed),
-                ("env", env),
-                ("scenario", scenario_file),
-                ("d_th", d_th),
-                ("config", config_file),
-            )
-            if v is not None
-        }
-        flags = [f"--{k.replace('_', '-')}" for k in given] + options_given(["band"])
-        if flags:
-            raise BadInputError(
-                f"--resume continues run '{run.name}' with its stored config; "
-                f"drop {', '.join(flags)}"
-            )
-        stored = run.read_config()
-        if "transfer" in stored:
-            raise BadInputError(
-                f"run '{run.name}' is a transfer run; resume it with "
-                f"`uavtl transfer --name {run.name} --resume`"
-            )
-        scenario_cfg, tcfg, band = stored["scenario"], stored["training"], stored["band"]
+        refuse_options_on_resume(f"run '{run.name}' with its stored config")
+        row = resume_training(run, device, quiet)
     else:
         if env and scenario_file:
             raise BadInputError("--env and --scenario exclude each other: the file names its city")
@@ -126,7 +108,7 @@ def train(
         if d_th is not None:
             scenario_cfg = with_overrides(scenario_cfg, {"mission.failure_budget": d_th})
         tcfg = training_config(config_file, {"algo": algo, "episodes": episodes, "seed": seed})
-    row = run_training(run, scenario_cfg, tcfg, band, device, quiet, resume)
+        row = run_training(run, scenario_cfg, tcfg, band, device, quiet, resume=False)
     if row is not None:
         console().print(rich_table([row], f"{run.name}: final evaluation"))
         console().print(f"run folder {run.root}")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, options_given, workdir_option
+from uavtl_cli.cli.common import console, refuse_options_on_resume, workdir_option
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, read_config_file, resolve_device
 from uavtl_cli.training.load import CHECKPOINTS
@@ -159,36 +159,13 @@ def transfer(
     from uavtl_cli.config.scenario import load_scenario
     from uavtl_cli.evaluation.tables import rich_table
     from uavtl_cli.training.load import find_run
-    from uavtl_cli.transfer.api import learner_config, run_transfer
+    from uavtl_cli.transfer.api import learner_config, resume_transfer, run_transfer
 
     workdir = Path(workdir)
     if resume:
         run = prepare_run(workdir, name, resume, force)
-        stored = run.read_config()
-        if "transfer" not in stored:
-            raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
-        ctx = click.get_current_context()
-        kept = ("name", "resume", "force", "device", "quiet", "workdir")
-        ignored = options_given([p.name for p in ctx.command.params if p.name not in kept])
-        if ignored:
-            raise BadInputError(
-                "--resume continues the run with its stored config and teacher; "
-                f"drop {', '.join(ignored)}"
-            )
-        # runs made before the key existed started from the teacher's own policy
-        topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
-        teacher_run = find_run(workdir, stored["transfer"]["teacher"])
-        row = run_transfer(
-            run,
-            teacher_run,
-            stored["training"],
-            topts,
-            stored["band"],
-            resolve_device(device),
-            quiet,
-            resume=True,
-            scenario_cfg=stored["scenario"],
-        )
+        refuse_options_on_resume("the run with its stored config and teacher")
+        row = resume_transfer(run, resolve_device(device), quiet)
     else:
         if teacher is None:
             raise BadInputError("--teacher RUN is required (a sub6 run of `uavtl train`)")

@@ -115,6 +115,20 @@ def run_training(
         )
 
 
+def resume_training(run, device: str = "cpu", quiet: bool = True) -> dict | None:
+    """Continue ``run`` (a ``RunDir``) from its checkpoint with its stored config; returns the
+    final evaluation row. A transfer run resumes with ``transfer.api.resume_transfer``."""
+    stored = run.read_config()
+    if "transfer" in stored:
+        raise BadInputError(
+            f"run '{run.name}' is a transfer run; resume it with "
+            f"`uavtl transfer --name {run.name} --resume`"
+        )
+    return run_training(
+        run, stored["scenario"], stored["training"], stored["band"], device, quiet, resume=True
+    )
+
+
 def _build_and_train(
     run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config
 ) -> dict | None:

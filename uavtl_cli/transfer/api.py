@@ -151,6 +151,30 @@ def check_transfer_numbers(opts: dict) -> None:
             )
 
 
+def resume_transfer(run: RunDir, device: str = "cpu", quiet: bool = True) -> dict | None:
+    """Continue the transfer run ``run`` from its checkpoint with its stored config, options
+    and teacher; returns the final evaluation row."""
+    from uavtl_cli.training.load import find_run
+
+    stored = run.read_config()
+    if "transfer" not in stored:
+        raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
+    # runs made before the key existed started from the teacher's own policy
+    topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
+    teacher = find_run(run.root.parent.parent, stored["transfer"]["teacher"])
+    return run_transfer(
+        run,
+        teacher,
+        stored["training"],
+        topts,
+        stored["band"],
+        device,
+        quiet,
+        resume=True,
+        scenario_cfg=stored["scenario"],
+    )
+
+
 def run_transfer(
     run: RunDir,
     teacher: RunDir,
