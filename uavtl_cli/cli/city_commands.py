@@ -8,7 +8,14 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import band_progress, console, progress_bar, workdir_option
+from uavtl_cli.cli.common import (
+    band_progress,
+    check_png_target,
+    check_writable,
+    console,
+    progress_bar,
+    workdir_option,
+)
 from uavtl_cli.errors import BadInputError
 
 
@@ -83,42 +90,6 @@ def parse_bands(text: str) -> list[str]:
             f"unknown band '{', '.join(unknown) or text}' (choose from {', '.join(BANDS)})"
         )
     return list(dict.fromkeys(bands))
-
-
-def check_writable(path: Path) -> None:
-    """Fail before any work when the output folder cannot be created or written."""
-    import tempfile
-
-    folder = path.parent
-    blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
-    if blocker is not None and not blocker.is_dir():
-        raise BadInputError(
-            f"output folder {folder} is not writable ({blocker} is a file, not a folder)"
-        )
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".uavtl-probe-"):
-            pass
-    except OSError as exc:
-        raise BadInputError(f"output folder {folder} is not writable ({exc.strerror})") from None
-
-
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-def check_png_target(path: Path) -> None:
-    """A figure's --out: a .png name, and never over a file that is not a PNG (a map, a run's
-    config), which the figure would replace."""
-    if path.suffix.lower() != ".png":
-        raise BadInputError(f"--out {path}: figures are written as PNG; use a .png name")
-    if path.is_dir():
-        raise BadInputError(f"--out {path}: is a folder")
-    if path.is_file():
-        with path.open("rb") as f:
-            head = f.read(len(PNG_SIGNATURE))
-        if head != PNG_SIGNATURE:
-            raise BadInputError(f"--out {path}: exists and is not a PNG; choose another name")
-    check_writable(path)
 
 
 def _summary_table(city, status: str, elapsed: float):

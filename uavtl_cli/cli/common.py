@@ -1,5 +1,6 @@
-"""Pieces shared by the CLI commands: the work directory option (the console and progress
-bars live in ``uavtl_cli.progress``)."""
+"""Pieces shared by the CLI commands: the work directory option, the checks of an output
+path made before any work, and the refusal of options a command would ignore (the console
+and progress bars live in ``uavtl_cli.progress``)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.progress import band_progress, console, progress_bar  # noqa: F401 - re-exported
 
 DEFAULT_WORKDIR = "uavtl-work"
@@ -27,8 +29,6 @@ RESUME_KEEPS = ("name", "resume", "force", "device", "quiet", "workdir")
 def refuse_options_on_resume(what: str) -> None:
     """``--resume`` continues a run with its stored config, so any option that would set
     something else is refused rather than ignored."""
-    from uavtl_cli.errors import BadInputError
-
     ctx = click.get_current_context()
     given = options_given([p.name for p in ctx.command.params if p.name not in RESUME_KEEPS])
     if given:
@@ -48,3 +48,39 @@ def options_given(names) -> list[str]:
         and ctx.get_parameter_source(p.name)
         in (ParameterSource.COMMANDLINE, ParameterSource.ENVIRONMENT)
     ]
+
+
+def check_writable(path: Path) -> None:
+    """Fail before any work when the output folder cannot be created or written."""
+    import tempfile
+
+    folder = path.parent
+    blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise BadInputError(
+            f"output folder {folder} is not writable ({blocker} is a file, not a folder)"
+        )
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".uavtl-probe-"):
+            pass
+    except OSError as exc:
+        raise BadInputError(f"output folder {folder} is not writable ({exc.strerror})") from None
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def check_png_target(path: Path) -> None:
+    """A figure's --out: a .png name, and never over a file that is not a PNG (a map, a run's
+    config), which the figure would replace."""
+    if path.suffix.lower() != ".png":
+        raise BadInputError(f"--out {path}: figures are written as PNG; use a .png name")
+    if path.is_dir():
+        raise BadInputError(f"--out {path}: is a folder")
+    if path.is_file():
+        with path.open("rb") as f:
+            head = f.read(len(PNG_SIGNATURE))
+        if head != PNG_SIGNATURE:
+            raise BadInputError(f"--out {path}: exists and is not a PNG; choose another name")
+    check_writable(path)

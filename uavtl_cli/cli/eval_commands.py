@@ -7,13 +7,8 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.city_commands import (
-    check_png_target,
-    check_writable,
-    city_options,
-    load_city,
-)
-from uavtl_cli.cli.common import console, options_given
+from uavtl_cli.cli.city_commands import city_options, load_city
+from uavtl_cli.cli.common import check_png_target, check_writable, console, options_given
 from uavtl_cli.config.schema import MAX_EVAL_EPISODES, MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS

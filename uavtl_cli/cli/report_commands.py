@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.city_commands import check_writable
-from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.common import check_writable, console, workdir_option
 
 
 @click.command("report")

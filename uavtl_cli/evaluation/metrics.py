@@ -40,7 +40,8 @@ def paired_success_test(a: np.ndarray, b: np.ndarray) -> tuple[int, int, float]:
     return only_a, only_b, float(binomtest(only_a, only_a + only_b).pvalue)
 
 
-def _nan_to_none(value: float) -> float | None:
+def finite_or_none(value: float | None) -> float | None:
+    """A table cell: the number, or None (JSON null) for NaN, infinity or no value."""
     return None if value is None or not np.isfinite(value) else float(value)
 
 
@@ -76,9 +77,9 @@ def evaluation_row(
         "success_rate": rate,
         "success_ci95": list(wilson_interval(k, n)),
         "oracle_success_rate": oracle_rate,
-        "normalized_success": _nan_to_none(rate / oracle_rate if oracle_rate > 0 else float("nan")),
-        "mean_steps": _nan_to_none(mean_steps),
-        "steps_ratio_to_oracle": _nan_to_none(ratio),
+        "normalized_success": finite_or_none(rate / oracle_rate if oracle_rate > 0 else None),
+        "mean_steps": finite_or_none(mean_steps),
+        "steps_ratio_to_oracle": finite_or_none(ratio),
         "mean_failures": float(episodes.failures.mean()),
         "violation_rate": float(episodes.violation.mean()),
         "timeout_rate": float(episodes.timeout.mean()),

@@ -44,7 +44,7 @@ import numpy as np
 
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test, p_value_text
-from uavtl_cli.evaluation.metrics import normalized_interval
+from uavtl_cli.evaluation.metrics import finite_or_none, normalized_interval
 from uavtl_cli.evaluation.tables import csv_table, pipe_table, tex_table
 from uavtl_cli.io import atomic_write_text
 from uavtl_cli.training.runs import RunDir
@@ -191,10 +191,6 @@ def area_under_curve(episodes: np.ndarray, success: np.ndarray) -> float:
     return float(np.sum(np.diff(x) * (y[1:] + y[:-1]) / 2.0) / span)
 
 
-def _none(value: float) -> float | None:
-    return None if value is None or not math.isfinite(value) else float(value)
-
-
 def _ratio(a: float, b: float) -> float | None:
     return a / b if b > 0 else None
 
@@ -283,7 +279,7 @@ def compare_runs(tl: RunDir, scratch: RunDir, threshold: float = 0.9) -> dict:
                 f"'{run.name}' has no training episodes logged ({run.episodes_csv} missing or "
                 "empty): its over-budget share and the safety test are not available"
             )
-    tl_n0, sc_n0 = _none(tl_norm[0]), _none(sc_norm[0])
+    tl_n0, sc_n0 = finite_or_none(tl_norm[0]), finite_or_none(sc_norm[0])
     tl_ci, sc_ci = start_interval(tl, tl_cfg), start_interval(scratch, sc_cfg)
     safety = over_budget_test(
         tl_sh["violation_episodes"],
