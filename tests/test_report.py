@@ -473,3 +473,20 @@ def test_limited_advice_is_its_own_variant_in_reports():
         "no prefill, advice 50"
     )
     assert _ablation_label({**on, "advice": False, "advice_episodes": 50}) == "no advice"
+
+
+def test_a_damaged_final_evaluation_skips_the_run_with_a_note(fixture, tmp_path):
+    """It was read as 'unfinished' in silence, where eval --compare refused it."""
+    import shutil
+
+    work, runs, _ = fixture
+    mine = tmp_path / "w"
+    shutil.copytree(work / "runs", mine / "runs")
+    finished = next(r for r in runs if r.finished)
+    (mine / "runs" / finished.name / "final_eval.json").write_text('{"rows": []}')
+    infos, _, notes = collect_runs([mine])
+    assert finished.name not in {i.run.name for i in infos}
+    assert len(infos) == len(runs) - 1
+    assert any(finished.name in n and "not a final evaluation (IndexError" in n for n in notes), (
+        notes
+    )

@@ -121,13 +121,10 @@ def start_interval(run: RunDir, cfg: dict) -> tuple[float, float] | None:
 def final_success(run: RunDir, success: np.ndarray) -> tuple[float, str]:
     """(success, source): final_eval.json's success_rate ('final_eval') when training has
     finished, else the last periodic evaluation ('last_periodic')."""
-    if not run.final_eval.is_file():
+    row = run.read_final_eval()
+    if row is None:
         return float(success[-1]), "last_periodic"
-    try:
-        value = json.loads(run.final_eval.read_text(encoding="utf-8"))["rows"][0]["success_rate"]
-        return float(value), "final_eval"
-    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
-        raise BadInputError(f"{run.final_eval}: not a final evaluation ({exc})") from None
+    return float(row["success_rate"]), "final_eval"
 
 
 def training_shares(run: RunDir) -> dict:

@@ -8,7 +8,6 @@ final_eval.json, checkpoints/latest.pt), never by training: this module turns pa
 from __future__ import annotations
 
 import csv
-import json
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -171,13 +170,7 @@ def read_run(path: Path) -> RunInfo:
     band = config["band"]
     transfer = config.get("transfer") or training.get("transfer") or None
     kind = "transfer" if transfer else ("teacher" if band == "sub6" else "scratch")
-    final = None
-    if run.final_eval.is_file():
-        try:
-            rows = json.loads(run.final_eval.read_text(encoding="utf-8"))["rows"]
-            final = rows[0] if rows else None
-        except (OSError, ValueError, KeyError, TypeError):
-            final = None
+    final = run.read_final_eval()  # a damaged one: the run is skipped with a note
     return RunInfo(
         run=run,
         env=str(config.get("env") or scenario.get("name", "?")),

@@ -216,7 +216,13 @@ def _run_dir(job: Job, workdir: Path):
 
 
 def _final_row(root: Path) -> dict:
-    return json.loads((root / "final_eval.json").read_text(encoding="utf-8"))["rows"][0]
+    """The final evaluation of a run that ``run_state`` calls done."""
+    from uavtl_cli.training.runs import RunDir
+
+    row = RunDir(root).read_final_eval()
+    if row is None:
+        raise BadInputError(f"{root}: no final_eval.json")
+    return row
 
 
 def _row_summary(row: dict) -> str:
@@ -230,7 +236,7 @@ def describe_finished(job: Job, workdir: Path) -> str:
     if job.kind in ("train", "transfer"):
         try:
             return _row_summary(_final_row(Path(workdir) / job.output))
-        except (OSError, ValueError, KeyError, IndexError, TypeError):
+        except (BadInputError, KeyError, TypeError):
             return ""
     return "reused" if job.kind == "city" else job.output
 

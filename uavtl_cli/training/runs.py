@@ -110,6 +110,20 @@ class RunDir:
     def final_eval_best(self) -> Path:
         return self.root / "final_eval_best.json"
 
+    def read_final_eval(self) -> dict | None:
+        """The final evaluation's row, or None while the run has none; a damaged file is bad
+        input (one message for every reader: eval --compare, report, reproduce)."""
+        if not self.final_eval.is_file():
+            return None
+        try:
+            row = json.loads(self.final_eval.read_text(encoding="utf-8"))["rows"][0]
+            float(row["success_rate"])
+        except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+            raise BadInputError(
+                f"{self.final_eval}: not a final evaluation ({type(exc).__name__}: {exc})"
+            ) from None
+        return row
+
     def read_config(self) -> dict:
         """The stored config, checked (its sections and values), with the values of keys that
         runs made before them lack (``config.stored.LEGACY_TRAINING``)."""
