@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from tests.cli_helpers import run_uavtl
+from tests.run_helpers import copy_run, make_trained, one_line_error, snapshot
 from tests.test_training import SCENARIO, SMALL
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
@@ -23,40 +24,9 @@ from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir, clear_replaced, write_run_files
 
 
-def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
-
-
-def _one_line_error(res, *needles: str) -> str:
-    lines = res.stderr.strip().splitlines()
-    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith("error:"), res.stderr
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
-
-
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """A finished 4-episode robust run ``run1`` of the tiny city, made through the CLI."""
-    root = tmp_path_factory.mktemp("safety")
-    scen = root / "tiny.yaml"
-    scen.write_text(yaml.safe_dump(SCENARIO))
-    small = root / "small.yaml"
-    small.write_text(yaml.safe_dump({**SMALL, "episodes": 4}))
-    work = root / "w"
-    res = run_uavtl(
-        "train", "--scenario", str(scen), "--config", str(small), "--quiet", workdir=work
-    )
-    assert res.returncode == 0, res.stderr
-    return root, scen, small, work
-
-
-def _copy_run(trained, tmp_path) -> tuple[Path, Path]:
-    """A private copy of the trained work directory (tests below damage it)."""
-    root, scen, small, work = trained
-    mine = tmp_path / "w"
-    shutil.copytree(work, mine)
-    return mine, mine / "runs" / "run1"
+    return make_trained(tmp_path_factory)
 
 
 def test_prepare_run_with_force_keeps_the_folder_until_cleared(tmp_path):
@@ -70,21 +40,21 @@ def test_prepare_run_with_force_keeps_the_folder_until_cleared(tmp_path):
 
 def test_force_replaces_a_run_only_after_its_inputs_are_checked(trained, tmp_path):
     _, scen, small, _ = trained
-    work, run = _copy_run(trained, tmp_path)
-    before = _snapshot(run)
+    work, run = copy_run(trained, tmp_path)
+    before = snapshot(run)
     base = ["train", "--name", "run1", "--force", "--quiet"]
 
     res = run_uavtl(*base, "--scenario", str(scen), "--config", "missing.yaml", workdir=work)
-    _one_line_error(res, "missing.yaml")
-    assert _snapshot(run) == before
+    one_line_error(res, "missing.yaml")
+    assert snapshot(run) == before
 
     # a city whose map cannot be written fails inside the run's setup, after the folder checks
     other = tmp_path / "other.yaml"
     other.write_text(yaml.safe_dump({**SCENARIO, "name": "other"}))
     (work / "cities" / "other-seed0.h5").mkdir(parents=True)
     res = run_uavtl(*base, "--scenario", str(other), "--config", str(small), workdir=work)
-    _one_line_error(res, "is a folder")
-    assert _snapshot(run) == before
+    one_line_error(res, "is a folder")
+    assert snapshot(run) == before
 
     three = tmp_path / "three.yaml"
     three.write_text(yaml.safe_dump({**SMALL, "episodes": 3}))
@@ -95,68 +65,12 @@ def test_force_replaces_a_run_only_after_its_inputs_are_checked(trained, tmp_pat
 
 
 def test_resume_refuses_a_run_whose_checkpoint_is_gone(trained, tmp_path):
-    work, run = _copy_run(trained, tmp_path)
+    work, run = copy_run(trained, tmp_path)
     (run / "checkpoints" / "latest.pt").unlink()
-    before = _snapshot(run)
+    before = snapshot(run)
     res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
-    _one_line_error(res, "latest.pt is missing", "--force")
-    assert _snapshot(run) == before
-
-
-@pytest.mark.parametrize(
-    "text",
-    ["- a\n- b\n", "", "band: sub6\ntraining: {algo: robust}\n", "scenario: {}\ntraining: 3\n"],
-)
-def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
-    work, run = _copy_run(trained, tmp_path)
-    (run / "config.yaml").write_text(text)
-    before = _snapshot(run)
-    for args in (
-        ["eval", "--run", "run1", "--episodes", "5"],
-        ["train", "--name", "run1", "--resume"],
-    ):
-        _one_line_error(run_uavtl(*args, workdir=work), "config.yaml", "damaged run config")
-    (run / "config.yaml").write_bytes(b"\xff\xfe\x00 binary")
-    _one_line_error(run_uavtl("eval", "--run", "run1", workdir=work), "not UTF-8")
-    assert _snapshot(run).keys() == before.keys()
-
-
-@pytest.mark.parametrize(
-    ("edit", "needle"),
-    [
-        (lambda c: c["scenario"].update(area_m=-1), "scenario: key 'area_m'"),
-        (lambda c: c["scenario"].pop("mission"), "no 'scenario.mission' section"),
-        (lambda c: c["scenario"]["sites"].update(positions_m=[[1e6, 0]]), "outside"),
-        (lambda c: c["training"]["robust"].update(q_hidden="abc"), "robust.q_hidden"),
-        (lambda c: c["training"].update(batch_size=0), "training: key 'batch_size'"),
-        (lambda c: c["training"].pop("dueling"), "no 'training.dueling' section"),
-    ],
-)
-def test_a_wrong_value_in_a_stored_config_is_one_line(trained, tmp_path, edit, needle):
-    """A value edited by hand into a run's config.yaml is named before anything runs on it
-    (it crashed with an internal error deep in training or evaluation)."""
-    work, run = _copy_run(trained, tmp_path)
-    config = yaml.safe_load((run / "config.yaml").read_text())
-    edit(config)
-    (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    before = _snapshot(run)
-    for args in (
-        ["eval", "--run", "run1", "--episodes", "5"],
-        ["train", "--name", "run1", "--resume"],
-    ):
-        _one_line_error(run_uavtl(*args, workdir=work), "damaged run config", needle)
-    assert _snapshot(run) == before
-
-
-def test_a_stored_config_keeps_keys_the_schema_dropped_and_lacks_keys_it_added(trained, tmp_path):
-    """Older runs: a key the schema no longer has is skipped, one added since is not required;
-    the values the run reads are its own."""
-    work, run = _copy_run(trained, tmp_path)
-    config = yaml.safe_load((run / "config.yaml").read_text())
-    config["training"]["robust"]["a_key_of_long_ago"] = 1
-    del config["training"]["long_start_share"]
-    (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    assert RunDir(run).read_config() == config
+    one_line_error(res, "latest.pt is missing", "--force")
+    assert snapshot(run) == before
 
 
 @pytest.mark.parametrize(
@@ -171,13 +85,13 @@ def test_a_stored_config_keeps_keys_the_schema_dropped_and_lacks_keys_it_added(t
 )
 def test_eval_refuses_options_it_would_ignore(trained, extra, needle):
     _, _, _, work = trained
-    _one_line_error(run_uavtl("eval", *extra, workdir=work), needle)
+    one_line_error(run_uavtl("eval", *extra, workdir=work), needle)
 
 
 def test_eval_of_every_run_skips_one_it_cannot_load(trained, tmp_path):
     """With no run named, a damaged run and one without a checkpoint yet are skipped with a
     warning each (as ``report`` does); a named one, or none loadable, is an error."""
-    work, run = _copy_run(trained, tmp_path)
+    work, run = copy_run(trained, tmp_path)
     shutil.copytree(run, run.with_name("run2"))
     (run.with_name("run2") / "config.yaml").write_text("- not a config\n")
     shutil.copytree(run, run.with_name("run3"))
@@ -191,10 +105,10 @@ def test_eval_of_every_run_skips_one_it_cannot_load(trained, tmp_path):
     rows = json.loads((tmp_path / "ev" / "eval.json").read_text())["rows"]
     assert [r["run"] for r in rows if r.get("run")] == ["run1"]
 
-    _one_line_error(run_uavtl("eval", "--run", "run2", workdir=work), "damaged run config")
+    one_line_error(run_uavtl("eval", "--run", "run2", workdir=work), "damaged run config")
     shutil.rmtree(run)
     res = run_uavtl("eval", "--episodes", "5", workdir=work)
-    _one_line_error(res, "no run in", "could be evaluated", "(and 1 more runs)")
+    one_line_error(res, "no run in", "could be evaluated", "(and 1 more runs)")
 
 
 @pytest.fixture(scope="module")
@@ -255,7 +169,7 @@ def test_a_training_config_with_a_key_given_twice_is_refused(tmp_path):
     dup = tmp_path / "dup.yaml"
     dup.write_text("episodes: 100\nseed: 1\nepisodes: 5000\n")
     res = run_uavtl("train", "--config", str(dup), "--quiet", workdir=tmp_path / "w")
-    _one_line_error(res, "dup.yaml", "duplicate key 'episodes'")
+    one_line_error(res, "dup.yaml", "duplicate key 'episodes'")
     assert not (tmp_path / "w" / "runs").exists()
 
 
@@ -293,12 +207,12 @@ def _replace_run1(work: Path, stored: dict, factory) -> None:
 def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_back(
     trained, tmp_path, exc
 ):
-    work, run = _copy_run(trained, tmp_path)
-    before = _snapshot(run)
+    work, run = copy_run(trained, tmp_path)
+    before = snapshot(run)
     stored = RunDir(run).read_config()
     with pytest.raises(type(exc)):
         _replace_run1(work, stored, _fake_factory(False, exc))
-    assert _snapshot(run) == before
+    assert snapshot(run) == before
     assert not (work / "runs" / ".run1.replaced").exists()
 
     # once the new run has a checkpoint it is the run, and the old one is gone
@@ -318,22 +232,22 @@ def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_b
     ],
 )
 def test_resume_refuses_logs_that_do_not_reach_the_checkpoint(trained, tmp_path, damage, needle):
-    work, run = _copy_run(trained, tmp_path)
+    work, run = copy_run(trained, tmp_path)
     damage(run)
-    before = _snapshot(run)
+    before = snapshot(run)
     res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
-    _one_line_error(res, needle)
-    assert _snapshot(run) == before
+    one_line_error(res, needle)
+    assert snapshot(run) == before
 
 
 def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
-    work, run = _copy_run(trained, tmp_path)
+    work, run = copy_run(trained, tmp_path)
     res = run_uavtl("train", "--name", "run1", "--resume", "--band", "mmwave", workdir=work)
-    _one_line_error(res, "drop --band")
+    one_line_error(res, "drop --band")
     config = yaml.safe_load((run / "config.yaml").read_text())
     (run / "config.yaml").write_text(yaml.safe_dump({**config, "transfer": {"teacher": "t"}}))
     res = run_uavtl("train", "--name", "run1", "--resume", workdir=work)
-    _one_line_error(res, "is a transfer run", "uavtl transfer --name run1 --resume")
+    one_line_error(res, "is a transfer run", "uavtl transfer --name run1 --resume")
 
 
 @pytest.mark.parametrize(
@@ -350,18 +264,18 @@ def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
 )
 def test_options_out_of_range_or_meaningless_are_refused(tmp_path, args):
     res = run_uavtl(*args, workdir=tmp_path / "w", timeout=60)
-    _one_line_error(res)
+    one_line_error(res)
     assert not (tmp_path / "w" / "cities").exists()  # refused before any city is built
 
 
 def test_plot_city_keeps_a_file_that_is_not_a_png(trained, tmp_path):
-    work, _ = _copy_run(trained, tmp_path)
+    work, _ = copy_run(trained, tmp_path)
     city_map = work / "cities" / "tiny-seed0.h5"
     before = city_map.read_bytes()
     (tmp_path / "map.png").write_bytes(before)  # a map under a .png name
     for out in (tmp_path / "map.png", city_map):
         res = run_uavtl("plot-city", "--map", str(city_map), "--out", str(out), workdir=work)
-        _one_line_error(res, "--out")
+        one_line_error(res, "--out")
     assert city_map.read_bytes() == before == (tmp_path / "map.png").read_bytes()
 
 
@@ -401,10 +315,10 @@ def test_a_replacement_cut_short_keeps_its_backup_and_says_so(trained, tmp_path)
     """After a SIGKILL mid-replacement, runs/.run1.replaced holds the old run: a second --force
     must not delete it, and listing the runs must not trip over it."""
     _, scen, small, _ = trained
-    work, run = _copy_run(trained, tmp_path)
+    work, run = copy_run(trained, tmp_path)
     backup = work / "runs" / ".run1.replaced"
     shutil.copytree(run, backup)
-    before = _snapshot(backup)
+    before = snapshot(backup)
     res = run_uavtl(
         "train",
         "--scenario",
@@ -416,19 +330,19 @@ def test_a_replacement_cut_short_keeps_its_backup_and_says_so(trained, tmp_path)
         "--force",
         workdir=work,
     )
-    _one_line_error(res, ".run1.replaced holds the old run")
-    assert _snapshot(backup) == before
+    one_line_error(res, ".run1.replaced holds the old run")
+    assert snapshot(backup) == before
     from uavtl_cli.training.runs import existing_runs
 
     assert existing_runs(work) == ["run1"]
 
 
 def test_transfer_to_the_teachers_own_name_is_refused(trained, tmp_path):
-    work, run = _copy_run(trained, tmp_path)
-    before = _snapshot(run)
+    work, run = copy_run(trained, tmp_path)
+    before = snapshot(run)
     res = run_uavtl("transfer", "--teacher", "run1", "--name", "run1", "--force", workdir=work)
-    _one_line_error(res, "the teacher's own run")
-    assert _snapshot(run) == before
+    one_line_error(res, "the teacher's own run")
+    assert snapshot(run) == before
 
 
 def test_learner_overrides_are_validated_like_a_training_config():
@@ -455,16 +369,16 @@ def test_a_run_in_use_by_another_process_is_refused(trained, tmp_path):
 
     from uavtl_cli.training.runs import run_lock
 
-    work, run = _copy_run(trained, tmp_path)
-    before = _snapshot(run)
+    work, run = copy_run(trained, tmp_path)
+    before = snapshot(run)
     with run_lock(run):  # this test process plays the training one
         for args in (
             ["train", "--name", "run1", "--resume"],
             ["train", "--name", "run1", "--force", "--scenario", str(trained[1])],
         ):
             res = run_uavtl(*args, workdir=work)
-            _one_line_error(res, "run 'run1' is in use by another uavtl process", str(os.getpid()))
-        assert _snapshot(run) == before
+            one_line_error(res, "run 'run1' is in use by another uavtl process", str(os.getpid()))
+        assert snapshot(run) == before
     res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
     assert res.returncode == 0, res.stderr  # finished already: the resume has nothing to do
 
@@ -480,39 +394,3 @@ def test_a_run_made_while_the_command_started_is_not_overwritten(tmp_path):
     with pytest.raises(BadInputError, match="just created by another uavtl process"):
         run_training(run, scenario, resolve_training(SMALL), "sub6", "cpu", True, False)
     assert (run.root / "config.yaml").read_text() == "theirs"
-
-
-def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, world):
-    """A run made before ``position_octaves`` existed used the raw position; its stored config
-    lacks the key. Resume and eval both build that agent (resume crashed with KeyError)."""
-    w, scenario = world
-    run = RunDir(tmp_path / "w" / "runs" / "run1")
-    tcfg = resolve_training({**SMALL, "episodes": 9, "position_octaves": 0})
-    write_run_files(run, {"scenario": scenario, "training": tcfg, "band": "sub6"}, "x")
-    Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=7)  # checkpoint at 5
-    config = yaml.safe_load(run.config.read_text())
-    del config["training"]["position_octaves"]
-    run.config.write_text(yaml.safe_dump(config, sort_keys=False))
-    work = tmp_path / "w"
-    res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
-    assert res.returncode == 0, res.stderr
-    assert len((run.root / "metrics" / "episodes.csv").read_text().splitlines()) == 1 + 9
-    res = run_uavtl("eval", "--run", "run1", "--episodes", "5", workdir=work)
-    assert res.returncode == 0, res.stderr
-
-
-def test_the_library_resumes_refuse_the_other_kind_of_run(trained, tmp_path):
-    """``resume_training`` and ``resume_transfer`` (what ``--resume`` calls) each refuse the
-    other's runs before touching them."""
-    from uavtl_cli.training.api import resume_training
-    from uavtl_cli.transfer.api import resume_transfer
-
-    work, run = _copy_run(trained, tmp_path)
-    before = _snapshot(run)
-    with pytest.raises(BadInputError, match="not a transfer run"):
-        resume_transfer(RunDir(run))
-    config = yaml.safe_load((run / "config.yaml").read_text())
-    (run / "config.yaml").write_text(yaml.safe_dump({**config, "transfer": {"teacher": "t"}}))
-    with pytest.raises(BadInputError, match="is a transfer run"):
-        resume_training(RunDir(run))
-    assert _snapshot(run).keys() == before.keys()
