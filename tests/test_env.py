@@ -162,6 +162,28 @@ def test_gym_env_contract_and_determinism():
     assert truncated and steps == 20 and info["is_success"] is False
 
 
+def test_bad_actions_and_starts_are_value_errors_not_crashes():
+    """An action outside the move table or a start that is not a place in the area made the
+    compiled kernel read out of bounds (a segfault for 10**6 or a NaN start)."""
+    world = make_world(max_steps=20)
+    env = UAVPathEnv(world=world)
+    env.reset(seed=0)
+    for action in (world.n_actions, 10**6, -1, 1.5):
+        with pytest.raises(ValueError, match="invalid action"):
+            env.step(action)
+    obs, *_ = env.step(np.int64(0))  # a valid action still flies after the refusals
+    assert obs.shape == (2,)
+    for start in ([float("nan"), 0.0], [-1.0, 5.0], [5.0, world.area_m + 1.0]):
+        with pytest.raises(ValueError, match="inside the"):
+            env.reset(options={"start": start})
+    batch = UAVBatch(world, 2)
+    batch.reset(np.array([[5.0, 5.0], [15.0, 5.0]]))
+    with pytest.raises(ValueError, match="actions must be in"):
+        batch.step(np.array([0, world.n_actions]))
+    batch.step(np.array([0, 1]))
+    assert batch.steps.tolist() == [1, 1]
+
+
 def test_registered_id_builds_city(tmp_path):
     env = gym.make(ENV_ID, env="urban", band="mmwave", seed=0, workdir=tmp_path)
     assert env.spec.id == ENV_ID

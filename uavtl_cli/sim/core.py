@@ -102,6 +102,12 @@ class StepResult:
     observation: np.ndarray  # (n, 2) float32, updated in place
 
 
+def check_actions(actions: np.ndarray, n_actions: int) -> None:
+    """Actions index the kernel's move table: one outside [0, n_actions) would read past it."""
+    if actions.size and (actions.min() < 0 or actions.max() >= n_actions):
+        raise ValueError(f"actions must be in 0..{n_actions - 1}, got {actions.tolist()}")
+
+
 class UAVBatch:
     """``n`` UAVs flying in one world. ``reset(starts)`` then ``step(actions)`` until ``done``."""
 
@@ -141,7 +147,12 @@ class UAVBatch:
         )
 
     def reset(self, starts: np.ndarray) -> np.ndarray:
-        """Start every UAV at ``starts`` (n, 2) [m]; returns the observations."""
+        """Start every UAV at ``starts`` (n, 2) [m]; returns the observations. A start outside
+        the area, or not a number, is a ValueError: the kernels index the maps by position."""
+        starts = np.asarray(starts, dtype=np.float64)
+        area = self.world.area_m
+        if not (np.isfinite(starts).all() and (starts >= 0.0).all() and (starts <= area).all()):
+            raise ValueError(f"starts must lie inside the {area:g} m area, got {starts.tolist()}")
         self.start[:] = starts
         self.offset[:] = 0
         self.steps[:] = 0
@@ -161,6 +172,8 @@ class UAVBatch:
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every UAV that is not done by one action (ignored for the others)."""
+        actions = np.asarray(actions, dtype=np.int64)
+        check_actions(actions, self.world.n_actions)
         o = self._out
         _step_kernel(
             self.start[:, 0],
@@ -170,7 +183,7 @@ class UAVBatch:
             self.failures,
             self.done,
             self.reached_goal,
-            np.asarray(actions, dtype=np.int64),
+            actions,
             *self._const,
             o.reward,
             o.cost,

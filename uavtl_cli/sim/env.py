@@ -98,6 +98,8 @@ class UAVPathEnv(gym.Env):
     def step(self, action):
         if self._batch.done[0]:
             raise RuntimeError("step() called after the episode ended; call reset()")
+        if not self.action_space.contains(action):  # the kernel would read past its table
+            raise ValueError(f"invalid action {action!r} for {self.action_space}")
         self._actions[0] = action
         _step_kernel(*self._args)
         out, b = self._batch._out, self._batch
