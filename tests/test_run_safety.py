@@ -394,3 +394,23 @@ def test_a_run_made_while_the_command_started_is_not_overwritten(tmp_path):
     with pytest.raises(BadInputError, match="just created by another uavtl process"):
         run_training(run, scenario, resolve_training(SMALL), "sub6", "cpu", True, False)
     assert (run.root / "config.yaml").read_text() == "theirs"
+
+
+def test_force_replaces_runs_only(trained, tmp_path):
+    """A folder under runs/ with files but no config.yaml is not a run: --force deleted it."""
+    _, scen, small, _ = trained
+    work = tmp_path / "w"
+    notes = work / "runs" / "D" / "mynotes.txt"
+    notes.parent.mkdir(parents=True)
+    notes.write_text("mine")
+    (work / "runs" / "F").write_text("a file")
+    base = ["train", "--force", "--scenario", str(scen), "--config", str(small), "--quiet"]
+    one_line_error(run_uavtl(*base, "--name", "D", workdir=work), "no config.yaml", "runs only")
+    one_line_error(run_uavtl(*base, "--name", "F", workdir=work), "is a file, not a run folder")
+    assert notes.read_text() == "mine" and (work / "runs" / "F").read_text() == "a file"
+    (work / "runs" / "E").mkdir()  # an empty folder holds nothing to lose
+    assert run_uavtl(*base, "--name", "E", workdir=work).returncode == 0
+    other = tmp_path / "w2"
+    other.mkdir()
+    (other / "runs").write_text("not a folder")
+    one_line_error(run_uavtl(*base, workdir=other), "is a file, not a folder")

@@ -208,7 +208,13 @@ def _run_dir(job: Job, workdir: Path):
     if problem:
         raise BadInputError(problem)
     state = run_state(Path(workdir) / job.output)
-    run = prepare_run(Path(workdir), job.name, resume=state == "resume", force=state == "restart")
+    run = prepare_run(
+        Path(workdir),
+        job.name,
+        resume=state == "resume",
+        force=state == "restart",
+        replace_foreign=True,  # its own folder: stored_config_problem checked it above
+    )
     run = clear_replaced(run)  # the job's own folder (checked above): the job file goes in next
     if state != "resume" or read_job_config(run.root) is None:
         write_job_file(job, run.root)

@@ -20,9 +20,13 @@ def resolve_device(device: str) -> str:
     return device
 
 
-def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
+def prepare_run(
+    workdir: Path, name: str | None, resume: bool, force: bool, replace_foreign: bool = False
+):
     """The run folder: a new name (run1, run2, ...), one to resume, or one to replace (removed
-    only by ``run_training`` once the city and configs are ready: ``RunDir.replace``)."""
+    only by ``run_training`` once the city and configs are ready: ``RunDir.replace``).
+    ``--force`` replaces runs only: a folder with files but no ``config.yaml`` is someone's
+    else, unless ``replace_foreign`` (``reproduce``, which checks its own folders first)."""
     from uavtl_cli.training.runs import (
         RunDir,
         existing_runs,
@@ -40,13 +44,25 @@ def prepare_run(workdir: Path, name: str | None, resume: bool, force: bool):
             raise BadInputError("--resume needs --name NAME of the run to continue")
         name = next_run_name(workdir)
     validate_run_name(name)
-    run = RunDir(runs_root(workdir) / name)
+    root = runs_root(workdir)
+    blocker = next((p for p in (root, *root.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise BadInputError(f"work directory {workdir}: {blocker} is a file, not a folder")
+    run = RunDir(root / name)
     if run.root.exists():
+        if not run.root.is_dir():
+            raise BadInputError(f"{run.root} is a file, not a run folder; move it or pick a name")
         if not resume and not force:
             raise BadInputError(
                 f"run '{name}' exists; use --resume to continue it or --force to replace it"
             )
         if force:  # removed when the new run is written, after its inputs are checked
+            foreign = not run.config.is_file() and any(run.root.iterdir())
+            if foreign and not replace_foreign:
+                raise BadInputError(
+                    f"{run.root} holds files but no run (no config.yaml): --force replaces "
+                    "runs only; move them or pick another name"
+                )
             if replaced_backup(run.root).exists():
                 raise interrupted_replacement(run.root)
             run = RunDir(run.root, replace=True)
