@@ -174,13 +174,16 @@ def test_unwritable_out_file_is_exit_2(tmp_path):
 
 @pytest.mark.parametrize("content", [b"my notes\n", b""])
 def test_out_over_a_file_that_is_not_a_map_is_refused(tmp_path, content):
-    """--out may name any file: one that is not a uavtl map is kept unless --force."""
+    """--out may name any file: one that is not a uavtl map is kept, even with --force (which
+    rebuilds maps; it replaced a run's config.yaml with a map)."""
     notes = tmp_path / "notes.txt"
     notes.write_bytes(content)
     scen = write_scenario(tmp_path)
-    res = uavtl(tmp_path / "work", "build-city", "--scenario", scen, "--out", str(notes))
-    assert_one_line_error(res, 2, "notes.txt", "not a uavtl map", "--force")
-    assert notes.read_bytes() == content
+    args = ["build-city", "--scenario", scen, "--out", str(notes)]
+    for force in ([], ["--force"]):
+        res = uavtl(tmp_path / "work", *args, *force)
+        assert_one_line_error(res, 2, "notes.txt", "not a uavtl map", "delete it")
+        assert notes.read_bytes() == content
 
 
 def test_out_over_another_tools_hdf5_is_refused(tmp_path):

@@ -82,3 +82,13 @@ def test_exclusive_lock_refuses_a_second_process_and_goes_with_its_holder(tmp_pa
     holder.kill()
     holder.wait()
     assert lock.exists() and _try_lock_elsewhere(lock) == "got it"
+
+
+def test_atomic_path_over_a_folder_or_under_a_file_is_bad_input(tmp_path):
+    (tmp_path / "a.json").mkdir()
+    with pytest.raises(BadInputError, match="a folder is in the way"):
+        atomic_write_text(tmp_path / "a.json", "x")
+    (tmp_path / "f").write_text("a file")
+    with pytest.raises(BadInputError, match="cannot write"):
+        atomic_write_text(tmp_path / "f" / "sub" / "b.json", "x")
+    assert (tmp_path / "a.json").is_dir() and (tmp_path / "f").read_text() == "a file"

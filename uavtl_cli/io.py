@@ -17,9 +17,16 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
     the block ends it is synced to disk and renamed over ``path``, so readers see the old file
     or the new one, never a partial one. On an exception it is removed and ``path`` kept.
     ``suffix`` keeps a format that a writer infers from the name (``.tmp.png``)."""
+    from uavtl_cli.errors import BadInputError
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _new_file_beside(path, suffix)
+    if path.is_dir():
+        raise BadInputError(f"cannot write {path}: a folder is in the way")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _new_file_beside(path, suffix)
+    except OSError as exc:  # a file where a folder goes, no permission, a full disk
+        raise BadInputError(f"cannot write {path} ({exc.strerror or exc})") from None
     try:
         yield tmp
         fd = os.open(tmp, os.O_RDWR)  # RDWR: fsync needs write access on some systems

@@ -163,7 +163,7 @@ def build_city(
     path = Path(out) if out else default_map_path(workdir, cfg)
     check_writable(path)
     if out:
-        check_map_target(path, force)
+        check_map_target(path)
     t0 = time.perf_counter()
     with progress_bar(quiet) as progress:
         city, status = ensure_city_map(

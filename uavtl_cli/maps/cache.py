@@ -245,24 +245,26 @@ def ensure_city_map(
     return city, "built" if reason is None else f"rebuilt ({reason})"
 
 
-def check_map_target(path: str | Path, force: bool = False) -> None:
-    """Refuse to build over a file that is not a uavtl map (text, another tool's HDF5) unless
-    ``force``: a path the user named may hold anything. A damaged uavtl map, or any file at the
-    cache's own path (``ensure_city_map``), is rebuilt as before."""
+def check_map_target(path: str | Path) -> None:
+    """Refuse to build over a file that is not a uavtl map (text, another tool's HDF5, a run's
+    config), even with ``--force``, which means "rebuild the map": a path the user named may
+    hold anything, and what is not a map is theirs to delete. A damaged uavtl map, or any file
+    at the cache's own path (``ensure_city_map``), is rebuilt as before."""
     import h5py
 
     path = Path(path)
-    if force or not path.is_file():
+    if not path.is_file():
         return
+    keep = "delete it or choose another --out"
     if not h5py.is_hdf5(path):
-        raise CacheError(f"{path}: exists and is not a uavtl map; use --force to replace it")
+        raise CacheError(f"{path}: exists and is not a uavtl map; {keep}")
     try:
         with h5py.File(path, "r") as f:
             fmt = f.attrs.get("format")
     except (OSError, KeyError, ValueError, TypeError):
         return  # a damaged HDF5 file: a damaged map, rebuilt
     if fmt != FORMAT:
-        raise CacheError(f"{path}: an HDF5 file that is not a uavtl map; use --force to replace it")
+        raise CacheError(f"{path}: an HDF5 file that is not a uavtl map; {keep}")
 
 
 __all__ = [
