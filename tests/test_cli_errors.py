@@ -100,9 +100,9 @@ BAD_INPUT = {
     ),
     "name-with-path": (_named_scenario("../../evil"), ["bad.yaml", "name", "../../evil"]),
     "name-like-an-option": (_named_scenario("-rf"), ["bad.yaml", "name"]),
-    "env-renames-to-a-path": (
-        lambda f: ["build-city", "--scenario", str(write_scenario(f)), "--env", "a/b"],
-        ["--env", "a/b"],
+    "env-with-a-scenario-file": (  # it renamed the file's city and overwrote that city's map
+        lambda f: ["build-city", "--scenario", str(write_scenario(f)), "--env", "highrise"],
+        ["--env and --scenario exclude each other"],
     ),
     "empty-env": (lambda f: ["build-city", "--env", ""], ["unknown env ''"]),
     "grid-too-large": (_flags_case("--cell-size", "0.05"), ["cell_size_m", "16,000,000 cells"]),

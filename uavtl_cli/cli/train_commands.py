@@ -7,7 +7,6 @@ from pathlib import Path
 import click
 
 from uavtl_cli.cli.common import console, refuse_options_on_resume, workdir_option
-from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import (
     prepare_run,
     resolve_device,
@@ -102,9 +101,7 @@ def train(
         refuse_options_on_resume(f"run '{run.name}' with its stored config")
         row = resume_training(run, device, quiet)
     else:
-        if env and scenario_file:
-            raise BadInputError("--env and --scenario exclude each other: the file names its city")
-        scenario_cfg = load_scenario(None if scenario_file else env, scenario_file)
+        scenario_cfg = load_scenario(env, scenario_file)
         if d_th is not None:
             scenario_cfg = with_overrides(scenario_cfg, {"mission.failure_budget": d_th})
         tcfg = training_config(config_file, {"algo": algo, "episodes": episodes, "seed": seed})

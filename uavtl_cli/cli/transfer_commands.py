@@ -171,16 +171,10 @@ def transfer(
             raise BadInputError("--teacher RUN is required (a sub6 run of `uavtl train`)")
         if no_advice and advice_episodes is not None:
             raise BadInputError("--advice-episodes limits the advice that --no-advice turns off")
-        if env and scenario_file:
-            raise BadInputError("--env and --scenario exclude each other: the file names its city")
         if name is not None and name == teacher:
             raise BadInputError(f"--name {name} is the teacher's own run; name the learner apart")
         teacher_run = find_run(workdir, teacher)
-        scenario_cfg = (
-            load_scenario(None if scenario_file else env, scenario_file)
-            if env or scenario_file
-            else None
-        )
+        scenario_cfg = load_scenario(env, scenario_file) if env or scenario_file else None
         topts = {
             "noise_std": noise_std,
             "theta_m": theta_m,

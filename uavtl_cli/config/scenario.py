@@ -195,7 +195,11 @@ def resolve(data: dict[str, Any], source: str) -> dict[str, Any]:
 
 
 def load_scenario(env: str | None = None, path: str | Path | None = None) -> dict[str, Any]:
-    """Resolve a shipped scenario by name (``env``) or a YAML file (``path``)."""
+    """Resolve a shipped scenario by name (``env``) or a YAML file (``path``), not both: the
+    file names its city (its ``name`` key), and a second name would label it as another city
+    and write its map over that city's cache."""
+    if path is not None and env is not None:
+        raise BadInputError("--env and --scenario exclude each other: the file names its city")
     if path is not None:
         p = Path(path)
         try:
@@ -204,11 +208,7 @@ def load_scenario(env: str | None = None, path: str | Path | None = None) -> dic
             raise BadInputError(f"{p}: cannot read scenario file (not UTF-8 text)") from None
         except OSError as exc:
             raise BadInputError(f"{p}: cannot read scenario file ({exc.strerror})") from None
-        cfg = resolve(_read_yaml(text, str(p)), str(p))
-        if env is not None and env != cfg["name"]:
-            _check_name(env, "--env")
-            cfg["name"] = env
-        return cfg
+        return resolve(_read_yaml(text, str(p)), str(p))
     env = "highrise" if env is None else env
     if env not in shipped_envs():
         raise BadInputError(f"unknown env '{env}' (choose from {', '.join(shipped_envs())})")
