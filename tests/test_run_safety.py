@@ -259,6 +259,8 @@ def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
         ["plot-paths", "--out", "paths.txt"],
         ["reproduce", "--dry-run", "--seeds", "100000000"],
         ["reproduce", "--dry-run", "--ray-address", "auto"],  # without --backend ray
+        ["report", "--out", ""],  # Path("") is the current folder: the report went there
+        ["train", "--workdir", ""],
         ["train", "--env", "urban", "--scenario", "x.yaml"],
     ],
 )

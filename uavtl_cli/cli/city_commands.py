@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from uavtl_cli.cli.common import (
+    GivenPath,
     band_progress,
     check_png_target,
     check_writable,
@@ -130,7 +131,7 @@ def _summary_table(city, status: str, elapsed: float):
 @click.option("--bands", default="sub6,mmwave", show_default=True, help="Bands to build.")
 @click.option(
     "--out",
-    type=click.Path(dir_okay=False),
+    type=GivenPath(dir_okay=False),
     default=None,
     help="Map file [default: WORKDIR/cities/ENV-seedN.h5].",
 )
@@ -191,7 +192,7 @@ def build_city(
 )
 @click.option(
     "--out",
-    type=click.Path(dir_okay=False),
+    type=GivenPath(dir_okay=False),
     default=None,
     help="PNG path [default: WORKDIR/cities/ENV-seedN.png].",
 )

@@ -13,9 +13,20 @@ from uavtl_cli.progress import band_progress, console, progress_bar  # noqa: F40
 
 DEFAULT_WORKDIR = "uavtl-work"
 
+
+class GivenPath(click.Path):
+    """A ``click.Path`` that refuses an empty string: ``Path("")`` is the current folder, so
+    ``--workdir ""`` or ``--out ""`` would write runs, maps or a report there unasked."""
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, str) and not value.strip():
+            self.fail("must not be empty", param, ctx)
+        return super().convert(value, param, ctx)
+
+
 workdir_option = click.option(
     "--workdir",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=GivenPath(file_okay=False, path_type=Path),
     envvar="UAVTL_WORKDIR",
     default=DEFAULT_WORKDIR,
     show_default=True,

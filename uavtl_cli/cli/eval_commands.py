@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from uavtl_cli.cli.city_commands import city_options, load_city
-from uavtl_cli.cli.common import check_png_target, check_writable, console, options_given
+from uavtl_cli.cli.common import GivenPath, check_png_target, check_writable, console, options_given
 from uavtl_cli.config.schema import MAX_EVAL_EPISODES, MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS
@@ -84,7 +84,7 @@ def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> 
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(file_okay=False),
+    type=GivenPath(file_okay=False),
     default=None,
     help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].",
 )
@@ -407,7 +407,7 @@ def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
 @d_th_option
 @click.option(
     "--out",
-    type=click.Path(dir_okay=False),
+    type=GivenPath(dir_okay=False),
     default=None,
     help="PNG [default: WORKDIR/plots/ENV-BAND-POLICY-paths.png].",
 )

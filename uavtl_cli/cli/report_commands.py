@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import check_writable, console, workdir_option
+from uavtl_cli.cli.common import GivenPath, check_writable, console, workdir_option
 
 
 @click.command("report")
@@ -14,7 +14,7 @@ from uavtl_cli.cli.common import check_writable, console, workdir_option
 @click.option(
     "--out",
     "out_dir",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=GivenPath(file_okay=False, path_type=Path),
     default=None,
     help="Report folder [default: WORKDIR/report for one work directory, else ./report].",
 )
