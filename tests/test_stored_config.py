@@ -57,6 +57,10 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
         (lambda c: c["training"]["robust"].update(q_hidden="abc"), "robust.q_hidden"),
         (lambda c: c["training"].update(batch_size=0), "training: key 'batch_size'"),
         (lambda c: c["training"].pop("dueling"), "no 'training.dueling' section"),
+        (lambda c: c.update(transfer={"teacher": 123}), "transfer.teacher is not a run name"),
+        (lambda c: c.update(transfer={"teacher": "t", "advice": "no"}), "transfer.advice"),
+        (lambda c: c.update(transfer={"teacher": "t", "teacher_algo": ["x"]}), "teacher_algo"),
+        (lambda c: c.update(transfer={"teacher": "t", "memory_capacity": 1e13}), "memory"),
     ],
 )
 def test_a_wrong_value_in_a_stored_config_is_one_line(trained, tmp_path, edit, needle):

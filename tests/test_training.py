@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ from tests.worlds import TINY_SCENARIO
 from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.maps.builder import build_city_map
 from uavtl_cli.signals import remembered_sigint
 from uavtl_cli.sim.world import world_from_city
@@ -366,6 +368,7 @@ _THREADS_SCRIPT = """
 import pathlib, sys, torch
 from tests.worlds import make_world
 from uavtl_cli.config.training import resolve_training
+from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir
 2.0 ** torch.arange(6.0)  # torch's OpenMP runtime starts first, as loading a teacher starts it
@@ -394,3 +397,22 @@ def test_trainer_runs_torch_on_its_configured_threads(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "1"
+
+
+@pytest.mark.parametrize(
+    ("data", "key"),
+    [
+        ({"robust": {"replay_size": 10**9}}, "robust.replay_size"),
+        ({"dueling": {"replay_size": 10**9}}, "dueling.replay_size"),
+        ({"robust": {"q_hidden": [64, 10**9]}}, "robust.q_hidden[1]"),
+        ({"robust": {"policy_hidden": [0]}}, "robust.policy_hidden[0]"),
+        ({"dueling": {"hidden": [100_000, 100_000]}}, "dueling.hidden[0]"),
+        ({"select_starts": 10**8}, "select_starts"),
+        ({"eval_starts": 10**8}, "eval_starts"),
+    ],
+)
+def test_sizes_that_no_machine_holds_are_refused(data, key):
+    """A typo such as replay_size 10**9 ended in the kernel's OOM kill with no message."""
+    with pytest.raises(BadInputError, match=rf"key '{re.escape(key)}'.*out of range"):
+        resolve_training(data)
+    resolve_training({"robust": {"replay_size": 10**7, "q_hidden": [16_384]}})  # the bounds

@@ -98,9 +98,8 @@ def _check_leaf(field: Field, value: Any, where: str) -> Any:
     if kind == "ints":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of whole numbers")
-        return [
-            _check_leaf(Field("int", None, "", 1), v, _item(where, i)) for i, v in enumerate(value)
-        ]
+        element = Field("int", None, "", field.minimum or 1, field.maximum)  # the list's bounds
+        return [_check_leaf(element, v, _item(where, i)) for i, v in enumerate(value)]
     if kind == "points":
         if not isinstance(value, list) or not value:
             raise BadInputError(f"{where}: expected a non-empty list of [x, y] pairs")

@@ -14,6 +14,7 @@ from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.schema import SCHEMA, Field, Schema
 from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import is_safe_name
 
 # Values that a run made before a training key existed was trained with, where the agent
 # reads the key directly (the other late keys are read with their old value as the default,
@@ -68,4 +69,26 @@ def stored_value_problem(config: dict[str, Any]) -> str | None:
             check_transfer_numbers(config["transfer"])
     except BadInputError as exc:
         return str(exc)
+    return _transfer_problem(config["transfer"]) if "transfer" in config else None
+
+
+_TRANSFER_CHOICES = {
+    "teacher_algo": ("robust", "dueling"),
+    "teacher_band": ("sub6",),
+    "teacher_checkpoint": ("latest", "best"),
+}
+_TRANSFER_FLAGS = ("weights", "advice", "prefill", "teacher_transitions")
+
+
+def _transfer_problem(transfer: dict[str, Any]) -> str | None:
+    """What is wrong with a transfer section's names and switches (its numbers are checked
+    with the command line's: ``transfer.api.check_transfer_numbers``)."""
+    if not is_safe_name(transfer.get("teacher")):
+        return "transfer.teacher is not a run name"
+    for key, choices in _TRANSFER_CHOICES.items():
+        if key in transfer and transfer[key] not in choices:
+            return f"transfer.{key} is not one of {', '.join(choices)}"
+    for key in _TRANSFER_FLAGS:
+        if key in transfer and not isinstance(transfer[key], bool):
+            return f"transfer.{key} is not true or false"
     return None

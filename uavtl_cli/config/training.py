@@ -10,8 +10,13 @@ from __future__ import annotations
 from typing import Any
 
 from uavtl_cli.config.scenario import merge_validated
-from uavtl_cli.config.schema import Field, Schema, defaults
+from uavtl_cli.config.schema import MAX_EVAL_EPISODES, Field, Schema, defaults
 from uavtl_cli.errors import BadInputError
+
+# Upper bounds that keep a typo from asking for more memory than a machine has (a replay of
+# 10**9 transitions, a layer 10**9 wide) and ending in the kernel's OOM kill with no message.
+MAX_REPLAY = 10_000_000
+MAX_WIDTH = 16_384
 
 # "0" or "1" in the environment overrides ``policy_process: null`` (auto); a sweep that runs one
 # job per core sets "0". Defined here, in a module that imports neither torch nor Numba, so a
@@ -79,7 +84,11 @@ TRAIN_SCHEMA: Schema = {
         1.0,
     ),
     "probe_starts": Field(
-        "int", 100, "greedy probe flights per periodic evaluation (with probe_start_share)", 1
+        "int",
+        100,
+        "greedy probe flights per periodic evaluation (with probe_start_share)",
+        1,
+        MAX_EVAL_EPISODES,
     ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
@@ -94,17 +103,22 @@ TRAIN_SCHEMA: Schema = {
     ),
     "checkpoint_every": Field("int", 50, "episodes between checkpoints", 1),
     "eval_every": Field("int", 100, "episodes between periodic greedy evaluations", 1),
-    "eval_starts": Field("int", 100, "fixed evaluation starts used by the periodic evaluation", 1),
-    "final_eval_episodes": Field("int", 500, "episodes of the final evaluation", 1),
+    "eval_starts": Field(
+        "int", 100, "fixed evaluation starts used by the periodic evaluation", 1, MAX_EVAL_EPISODES
+    ),
+    "final_eval_episodes": Field(
+        "int", 500, "episodes of the final evaluation", 1, MAX_EVAL_EPISODES
+    ),
     "select_starts": Field(
         "int",
         100,
         "starts (apart from the standard ones) on which every periodic evaluation also scores "
         "the agent; the best-scoring weights are kept as checkpoints/best.pt (0 = off)",
         0,
+        MAX_EVAL_EPISODES,
     ),
     "robust": {
-        "replay_size": Field("int", 200_000, "replay capacity", 1),
+        "replay_size": Field("int", 200_000, "replay capacity", 1, MAX_REPLAY),
         "q_lr": Field(
             "float",
             1e-4,
@@ -149,8 +163,12 @@ TRAIN_SCHEMA: Schema = {
             [128, 128, 64],
             "hidden widths of Q_C and Q_D (paper 64, 64, 32; twice as wide was safer in training "
             "on every city, docs/training.md)",
+            1,
+            MAX_WIDTH,
         ),
-        "policy_hidden": Field("ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi"),
+        "policy_hidden": Field(
+            "ints", [512, 256, 128, 128, 64, 64, 32], "hidden widths of pi", 1, MAX_WIDTH
+        ),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
         "q_target_every": Field("int", 25, "episodes between Q_C/Q_D target copies", 1),
         "init_temperature_m": Field(
@@ -303,7 +321,7 @@ TRAIN_SCHEMA: Schema = {
         ),
     },
     "dueling": {
-        "replay_size": Field("int", 100_000, "replay capacity", 1),
+        "replay_size": Field("int", 100_000, "replay capacity", 1, MAX_REPLAY),
         "lr": Field(
             "float",
             5e-4,
@@ -311,7 +329,9 @@ TRAIN_SCHEMA: Schema = {
             0.0,
             exclusive_minimum=True,
         ),
-        "hidden": Field("ints", [512, 256, 128, 128], "hidden widths; the last feeds V and A"),
+        "hidden": Field(
+            "ints", [512, 256, 128, 128], "hidden widths; the last feeds V and A", 1, MAX_WIDTH
+        ),
         "target_every": Field("int", 10, "episodes between target copies", 1),
         "epsilon_start": Field("float", 1.0, "epsilon-greedy at the start", 0.0, 1.0),
         "epsilon_end": Field("float", 0.05, "epsilon-greedy at the end of the decay", 0.0, 1.0),

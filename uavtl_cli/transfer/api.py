@@ -129,6 +129,7 @@ TRANSFER_RANGES = (
     ("policy_temperature", 1e-3, 1000.0, True),  # 1e-300 made the policy's draws NaN
     ("prefill_episodes", 0, 100_000, True),
     ("advice_episodes", 1, 10_000_000, True),
+    ("memory_capacity", 1, 10_000_000, True),  # 1e13 asked for terabytes
 )
 
 
