@@ -159,11 +159,17 @@ def transfer(
     from uavtl_cli.config.scenario import load_scenario
     from uavtl_cli.evaluation.tables import rich_table
     from uavtl_cli.training.load import find_run
-    from uavtl_cli.transfer.api import learner_config, resume_transfer, run_transfer
+    from uavtl_cli.transfer.api import (
+        learner_config,
+        resume_transfer,
+        run_transfer,
+        stored_transfer_config,
+    )
 
     workdir = Path(workdir)
     if resume:
         run = prepare_run(workdir, name, resume, force)
+        stored_transfer_config(run)  # a plain run first: what to do instead, not what to drop
         refuse_options_on_resume("the run with its stored config and teacher")
         row = resume_transfer(run, resolve_device(device), quiet)
     else:

@@ -152,14 +152,20 @@ def check_transfer_numbers(opts: dict) -> None:
             )
 
 
+def stored_transfer_config(run: RunDir) -> dict:
+    """The stored config of a transfer run (a plain run is resumed by ``train``)."""
+    stored = run.read_config()
+    if "transfer" not in stored:
+        raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
+    return stored
+
+
 def resume_transfer(run: RunDir, device: str = "cpu", quiet: bool = True) -> dict | None:
     """Continue the transfer run ``run`` from its checkpoint with its stored config, options
     and teacher; returns the final evaluation row."""
     from uavtl_cli.training.load import find_run
 
-    stored = run.read_config()
-    if "transfer" not in stored:
-        raise BadInputError(f"run '{run.name}' is not a transfer run; resume it with train")
+    stored = stored_transfer_config(run)
     # runs made before the key existed started from the teacher's own policy
     topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
     teacher = find_run(run.root.parent.parent, stored["transfer"]["teacher"])
