@@ -438,3 +438,27 @@ def test_transfer_command_reads_a_learner_config(teacher_workdir, tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode != 0 and len(lines) == 1 and lines[0].startswith("error:"), r.stderr
     assert not (work / "runs" / "tl-ft2").exists()  # refused before a run folder was made
+
+
+def test_resume_refuses_a_teacher_replaced_since_the_transfer_started(teacher_workdir, tmp_path):
+    """``train --force --name TEACHER`` with other settings, then ``transfer --resume``: the
+    learner went on with advice from the new teacher without a word."""
+    import shutil
+
+    _, work = teacher_workdir
+    mine = tmp_path / "w"
+    shutil.copytree(work, mine)
+    r = run_uavtl("transfer", "--teacher", "robust-sub6", "--episodes", "3", "--name", "tl",
+                  "--prefill-episodes", "5", "--quiet", workdir=mine)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    stored = yaml.safe_load((mine / "runs" / "tl" / "config.yaml").read_text())["transfer"]
+    assert len(stored["teacher_config_sha256"]) == 64
+    assert run_uavtl("transfer", "--name", "tl", "--resume", workdir=mine).returncode == 0
+    teacher = mine / "runs" / "robust-sub6" / "config.yaml"
+    config = yaml.safe_load(teacher.read_text())
+    config["training"]["seed"] += 5  # what a replacement with --seed 5 leaves
+    teacher.write_text(yaml.safe_dump(config, sort_keys=False))
+    r = run_uavtl("transfer", "--name", "tl", "--resume", workdir=mine)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "not the run this transfer started from" in lines[0]

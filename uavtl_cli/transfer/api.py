@@ -5,6 +5,7 @@ learner in a run folder like ``train`` does (same logs, checkpoints, resume, fin
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 from functools import partial
 from pathlib import Path
@@ -29,6 +30,13 @@ def teacher_city_hash(teacher: RunDir, teacher_cfg: dict) -> str:
         return json.loads(teacher.meta.read_text(encoding="utf-8"))["city_config_sha256"]
     except (OSError, ValueError, KeyError):
         return config_hash(teacher_cfg["scenario"])
+
+
+def teacher_config_hash(teacher_cfg: dict) -> str:
+    """A fingerprint of the teacher's stored config: a resume checks that the run named as the
+    teacher is still the one the transfer started from (not one replaced with --force)."""
+    text = json.dumps(teacher_cfg, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def check_teacher(
@@ -169,6 +177,12 @@ def resume_transfer(run: RunDir, device: str = "cpu", quiet: bool = True) -> dic
     # runs made before the key existed started from the teacher's own policy
     topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
     teacher = find_run(run.root.parent.parent, stored["transfer"]["teacher"])
+    expected = stored["transfer"].get("teacher_config_sha256")  # runs made before lack it
+    if expected is not None and teacher_config_hash(teacher.read_config()) != expected:
+        raise BadInputError(
+            f"teacher '{teacher.name}' is not the run this transfer started from (its config "
+            "changed: replaced with --force?); start the transfer again with --force"
+        )
     return run_transfer(
         run,
         teacher,
@@ -225,6 +239,7 @@ def run_transfer(
             "teacher_env": teacher_cfg["env"],
             "teacher_band": TEACHER_BAND,
             "teacher_city_sha256": teacher_city_hash(teacher, teacher_cfg),
+            "teacher_config_sha256": teacher_config_hash(teacher_cfg),
             **opts,
         }
     }
