@@ -490,3 +490,25 @@ def test_a_damaged_final_evaluation_skips_the_run_with_a_note(fixture, tmp_path)
     assert any(finished.name in n and "not a final evaluation (IndexError" in n for n in notes), (
         notes
     )
+
+
+def test_a_transfer_pairs_with_the_next_scratch_run_when_the_first_cannot_be_read(
+    fixture, tmp_path
+):
+    """A second scratch run of the same settings, first by name, with an empty evals.csv: the
+    report gave up on the pair instead of using the readable one."""
+    import shutil
+
+    work, runs, _ = fixture
+    mine = tmp_path / "w"
+    shutil.copytree(work / "runs", mine / "runs")
+    t = next(r for r in _truth(runs, kind="transfer") if r.env == "urban")
+    scratch = f"{t.env}-{t.algo}-mm-s{t.seed}"
+    broken = mine / "runs" / f"a-{scratch}"  # sorts before the real one
+    shutil.copytree(mine / "runs" / scratch, broken)
+    (broken / "metrics" / "evals.csv").write_text("")
+    infos, _, notes = collect_runs([mine])
+    pairs, _ = transfer_rows(infos, notes)
+    pair = next(p for p in pairs if p["run"] == t.name)
+    assert pair["scratch_run"] == scratch
+    assert any(f"a-{scratch}" in n for n in notes), notes

@@ -179,11 +179,14 @@ def transfer_rows(
                 f"d_th ({t.env}, {t.band}, {t.algo}, seed {t.seed}, d_th {t.d_th}) to compare with"
             )
             continue
-        s = scratch[0]
-        try:
-            metrics = compare(t.run, s.run, threshold=TRANSFER_THRESHOLD)
-        except UavtlError as exc:
-            notes.append(f"transfer run {t.name} vs {s.name}: {exc}")
+        metrics = None
+        for s in scratch:  # finished first, then by name; the next one if a run cannot be read
+            try:
+                metrics = compare(t.run, s.run, threshold=TRANSFER_THRESHOLD)
+                break
+            except UavtlError as exc:
+                notes.append(f"transfer run {t.name} vs {s.name}: {exc}")
+        if metrics is None:
             continue
         pair = {
             "env": t.env,
