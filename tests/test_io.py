@@ -92,3 +92,16 @@ def test_atomic_path_over_a_folder_or_under_a_file_is_bad_input(tmp_path):
     with pytest.raises(BadInputError, match="cannot write"):
         atomic_write_text(tmp_path / "f" / "sub" / "b.json", "x")
     assert (tmp_path / "a.json").is_dir() and (tmp_path / "f").read_text() == "a file"
+
+
+def test_a_replaced_file_keeps_its_mode_and_long_names_fit(tmp_path):
+    target = tmp_path / "private.json"
+    target.write_text("old")
+    target.chmod(0o600)
+    atomic_write_text(target, "new")
+    assert target.read_text() == "new" and target.stat().st_mode & 0o777 == 0o600
+    long = tmp_path / ("x" * 250 + ".md")  # the temporary name may not add to it
+    atomic_write_text(long, "ok")
+    assert long.read_text() == "ok" and sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [target.name, long.name]
+    )

@@ -250,6 +250,13 @@ def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
     one_line_error(res, "is a transfer run", "uavtl transfer --name run1 --resume")
 
 
+def test_a_mistyped_policy_process_switch_is_refused(tmp_path, monkeypatch):
+    """UAVTL_POLICY_PROCESS=yes was ignored in silence (only 0 and 1 mean anything)."""
+    monkeypatch.setenv("UAVTL_POLICY_PROCESS", "yes")
+    res = run_uavtl("eval", "--policy", "oracle", workdir=tmp_path / "w")
+    one_line_error(res, "UAVTL_POLICY_PROCESS='yes'", "0 (off) or 1 (on)")
+
+
 @pytest.mark.parametrize(
     "args",
     [

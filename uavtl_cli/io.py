@@ -41,15 +41,19 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
 
 
 def _new_file_beside(path: Path, suffix: str) -> Path:
-    """A new empty file ``.NAME.RANDOM SUFFIX`` next to ``path``, with the mode open() would
-    give it (the umask's; mkstemp's 0600 would hide results from the user's group)."""
+    """A new empty file ``.NAME.RANDOM SUFFIX`` next to ``path``, with the mode of the file it
+    replaces, or else the one open() would give (the umask's; mkstemp's 0600 would hide
+    results from the user's group)."""
+    stem = path.name if len(path.name) <= 200 else "uavtl"  # the file system's 255 is for both
     while True:
-        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}{suffix}"
+        tmp = path.parent / f".{stem}.{secrets.token_hex(4)}{suffix}"
         try:
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            return tmp
         except FileExistsError:  # pragma: no cover - a 32-bit name drawn twice
             continue
+        if path.is_file():
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        return tmp
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

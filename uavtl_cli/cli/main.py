@@ -27,6 +27,17 @@ def _fail(message: str, code: int) -> None:
     sys.exit(code)
 
 
+def check_environment() -> None:
+    """The environment variables uavtl reads, checked before any command runs (a mistyped
+    UAVTL_POLICY_PROCESS was ignored in silence)."""
+    from uavtl_cli.config.training import POLICY_PROCESS_ENV
+    from uavtl_cli.errors import BadInputError
+
+    value = os.environ.get(POLICY_PROCESS_ENV)
+    if value not in (None, "", "0", "1"):
+        raise BadInputError(f"{POLICY_PROCESS_ENV}={value!r}: use 0 (off) or 1 (on), or unset it")
+
+
 class UavtlGroup(click.Group):
     """A click group that turns every exception into one line and an exit code."""
 
@@ -55,7 +66,7 @@ class UavtlGroup(click.Group):
         except (click.exceptions.Abort, KeyboardInterrupt):
             _fail("interrupted", 130)
         except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
-            if os.environ.get("UAVTL_DEBUG"):
+            if os.environ.get("UAVTL_DEBUG", "0").strip().lower() not in ("", "0", "false", "no"):
                 raise
             _fail(f"internal error: {type(exc).__name__}: {exc} (set UAVTL_DEBUG=1 for details)", 1)
         if interrupted():  # a Ctrl-C that library code swallowed (uavtl_cli/signals.py)
@@ -76,6 +87,7 @@ def cli() -> None:
       uavtl eval --policy oracle --policy greedy --env highrise --band sub6
       uavtl plot-paths --env highrise --band mmwave --policy oracle
     """
+    check_environment()
 
 
 def _register() -> None:
