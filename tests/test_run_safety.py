@@ -423,3 +423,12 @@ def test_force_replaces_runs_only(trained, tmp_path):
     other.mkdir()
     (other / "runs").write_text("not a folder")
     one_line_error(run_uavtl(*base, workdir=other), "is a file, not a folder")
+
+
+def test_report_of_a_missing_folder_makes_nothing(tmp_path):
+    """It made an empty ./report before it failed."""
+    from tests.cli_helpers import uavtl
+
+    res = uavtl(tmp_path / "w", "report", tmp_path / "nowhere", cwd=tmp_path)
+    one_line_error(res, "no such run folder or work directory")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

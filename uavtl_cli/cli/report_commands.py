@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from uavtl_cli.cli.common import GivenPath, check_writable, console, workdir_option
+from uavtl_cli.errors import BadInputError
 
 
 @click.command("report")
@@ -36,6 +37,9 @@ def report(ctx, paths, out_dir, quiet, workdir):
     from uavtl_cli.report.build import default_out, write_report
 
     given = list(paths) or [Path(workdir)]
+    missing = [str(p) for p in given if not p.exists()]
+    if missing:  # before check_writable makes the default ./report for nothing
+        raise BadInputError(f"no such run folder or work directory: {', '.join(missing)}")
     out = out_dir or default_out(given)
     check_writable(Path(out) / "index.md")
     # With run folders given, --workdir (or UAVTL_WORKDIR) set by the user is where figure 6
