@@ -57,6 +57,12 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
         (lambda c: c["training"]["robust"].update(q_hidden="abc"), "robust.q_hidden"),
         (lambda c: c["training"].update(batch_size=0), "training: key 'batch_size'"),
         (lambda c: c["training"].pop("dueling"), "no 'training.dueling' section"),
+        # keys every run has held: deleted by hand (each was a KeyError later)
+        (lambda c: c["scenario"]["bands"].pop("mmwave"), "no 'scenario.bands.mmwave"),
+        (lambda c: c["scenario"]["bands"]["sub6"].pop("fading"), "bands.sub6.fading"),
+        (lambda c: c["scenario"]["mission"].pop("failure_budget"), "mission.failure_budget"),
+        (lambda c: c["training"]["robust"].pop("q_hidden"), "no 'training.robust.q_hidden' key"),
+        (lambda c: c["training"].pop("batch_size"), "no 'training.batch_size' key"),
         (lambda c: c.update(transfer={"teacher": 123}), "transfer.teacher is not a run name"),
         (lambda c: c.update(transfer={"teacher": "t", "advice": "no"}), "transfer.advice"),
         (lambda c: c.update(transfer={"teacher": "t", "teacher_algo": ["x"]}), "teacher_algo"),

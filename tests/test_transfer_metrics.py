@@ -178,10 +178,7 @@ def test_start_interval_counts_the_starts_flown(tmp_path):
     run = make_run(tmp_path, "b", [0, 100], [0.405, 0.5])
     assert start_interval(run, run.read_config()) is None
     run = make_run(tmp_path, "c", [0, 100], [0.4, 0.5])
-    config = yaml.safe_load(run.config.read_text())
-    del config["training"]["eval_starts"]  # (a null is refused when the config is read)
-    run.config.write_text(yaml.safe_dump(config))
-    assert start_interval(run, run.read_config()) is None
+    assert start_interval(run, {"training": {}, "scenario": {}}) is None  # no start count
     # every start the oracle solves flown successfully: the upper end stops at 1
     run = make_run(tmp_path, "e", [0, 100], [0.8, 0.8], oracle=0.8)
     low, high = wilson_by_hand(80, 100)

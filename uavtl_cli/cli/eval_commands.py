@@ -236,9 +236,8 @@ def _compare(workdir: Path, names: tuple[str, str], threshold: float, out_dir) -
     from uavtl_cli.training.load import find_run
 
     tl, scratch = (find_run(workdir, name) for name in names)
+    row = compare_runs(tl, scratch, threshold)  # no rollouts: checking --out first saves nothing
     out = Path(out_dir) if out_dir else workdir / "eval" / results_folder_name(names)
-    check_writable(out / "compare.json")
-    row = compare_runs(tl, scratch, threshold)
     paths = write_compare_tables(row, out)
     for warning in row["warnings"]:
         click.echo(f"warning: {warning}", err=True)

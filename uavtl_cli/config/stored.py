@@ -3,13 +3,15 @@
 A stored config is written by uavtl, so a wrong value in it was edited by hand; without this
 check it surfaced as a crash deep in training or evaluation. Only the check uses the schema:
 the run keeps its own values, because older runs hold older defaults. Keys the schema no longer
-has are skipped, and keys added since take their defaults, for the check only.
+has are skipped, and keys added since take their defaults, for the check only; a key that every
+run has held (``first_run_keys.py``) must be there.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from uavtl_cli.config.first_run_keys import SCENARIO_KEYS, TRAINING_KEYS
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.schema import SCHEMA, Field, Schema
 from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
@@ -51,12 +53,33 @@ def _missing_section(schema: Schema, data: dict[str, Any], where: str) -> str | 
     return None
 
 
+def _missing_first_run_key(
+    schema: Schema, data: dict[str, Any], keys: tuple[str, ...], where: str
+) -> str | None:
+    """The first of ``keys`` (dotted; every run has held them) that ``data`` lacks, skipping
+    keys the schema has since dropped."""
+    for dotted in keys:
+        node: Any = schema
+        value: Any = data
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                break  # dropped from the schema: no run needs it now
+            node = node[part]
+            if not isinstance(value, dict) or part not in value:
+                return f"no '{where}.{dotted}' key"
+            value = value[part]
+    return None
+
+
 def stored_value_problem(config: dict[str, Any]) -> str | None:
     """What is wrong with a stored config's values (None when they pass the current checks).
     ``config`` has its sections (``scenario``, ``training``) as mappings."""
     scenario, training = config["scenario"], config["training"]
-    problem = _missing_section(SCHEMA, scenario, "scenario") or _missing_section(
-        TRAIN_SCHEMA, training, "training"
+    problem = (
+        _missing_section(SCHEMA, scenario, "scenario")
+        or _missing_section(TRAIN_SCHEMA, training, "training")
+        or _missing_first_run_key(SCHEMA, scenario, SCENARIO_KEYS, "scenario")
+        or _missing_first_run_key(TRAIN_SCHEMA, training, TRAINING_KEYS, "training")
     )
     if problem:
         return problem
