@@ -31,6 +31,7 @@ def trained(tmp_path_factory):
 
 def test_prepare_run_with_force_keeps_the_folder_until_cleared(tmp_path):
     (tmp_path / "runs" / "a").mkdir(parents=True)
+    (tmp_path / "runs" / "a" / "config.yaml").write_text("a run's")  # --force replaces runs only
     (tmp_path / "runs" / "a" / "keep.txt").write_text("x")
     run = prepare_run(tmp_path, "a", resume=False, force=True)
     assert run.replace and (run.root / "keep.txt").is_file()
