@@ -10,6 +10,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from uavtl_cli.errors import BadInputError
+
 
 @contextmanager
 def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
@@ -17,8 +19,6 @@ def atomic_path(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
     the block ends it is synced to disk and renamed over ``path``, so readers see the old file
     or the new one, never a partial one. On an exception it is removed and ``path`` kept.
     ``suffix`` keeps a format that a writer infers from the name (``.tmp.png``)."""
-    from uavtl_cli.errors import BadInputError
-
     path = Path(path)
     if path.is_dir():
         raise BadInputError(f"cannot write {path}: a folder is in the way")
@@ -64,14 +64,19 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return path
 
 
+def file_in_the_way(folder: Path) -> Path | None:
+    """The nearest existing ``folder`` or parent of it when that is a file, not a folder (so
+    ``folder`` cannot be made); None when the way is clear."""
+    nearest = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    return nearest if nearest is not None and not nearest.is_dir() else None
+
+
 @contextmanager
 def exclusive_lock(path: str | Path, busy: str) -> Iterator[None]:
     """Hold an advisory lock on ``path`` (created, holding the holder's pid) or raise
     ``BadInputError(busy + " (pid N)")`` at once if another process holds it. The lock goes
     with the process, so a killed holder leaves no stale lock; the file stays. Where ``fcntl``
     is missing (Windows) nothing is locked."""
-    from uavtl_cli.errors import BadInputError
-
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not on the platforms the tests run on

@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.io import file_in_the_way
 from uavtl_cli.progress import band_progress, console, progress_bar  # noqa: F401 - re-exported
 
 DEFAULT_WORKDIR = "uavtl-work"
@@ -66,8 +67,8 @@ def check_writable(path: Path) -> None:
     import tempfile
 
     folder = path.parent
-    blocker = next((p for p in (folder, *folder.parents) if p.exists()), None)
-    if blocker is not None and not blocker.is_dir():
+    blocker = file_in_the_way(folder)
+    if blocker is not None:
         raise BadInputError(
             f"output folder {folder} is not writable ({blocker} is a file, not a folder)"
         )

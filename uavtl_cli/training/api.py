@@ -7,7 +7,7 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.io import duplicate_key_problem, load_user_yaml
+from uavtl_cli.io import duplicate_key_problem, file_in_the_way, load_user_yaml
 
 
 def resolve_device(device: str) -> str:
@@ -45,8 +45,8 @@ def prepare_run(
         name = next_run_name(workdir)
     validate_run_name(name)
     root = runs_root(workdir)
-    blocker = next((p for p in (root, *root.parents) if p.exists()), None)
-    if blocker is not None and not blocker.is_dir():
+    blocker = file_in_the_way(root)
+    if blocker is not None:
         raise BadInputError(f"work directory {workdir}: {blocker} is a file, not a folder")
     run = RunDir(root / name)
     if run.root.exists():
