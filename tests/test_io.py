@@ -84,6 +84,22 @@ def test_exclusive_lock_refuses_a_second_process_and_goes_with_its_holder(tmp_pa
     assert lock.exists() and _try_lock_elsewhere(lock) == "got it"
 
 
+def test_a_link_or_a_folder_at_the_lock_is_refused_and_left_as_it_was(tmp_path):
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    link = tmp_path / "run.lock"
+    link.symlink_to(target)
+    with pytest.raises(BadInputError, match="symbolic link"), exclusive_lock(link, "busy"):
+        pass
+    assert target.read_text() == "keep me" and link.is_symlink()
+    folder = tmp_path / "other.lock"
+    folder.mkdir()
+    refused = pytest.raises(BadInputError, match="cannot use .* as a lock file")
+    with refused, exclusive_lock(folder, "busy"):
+        pass
+    assert folder.is_dir()
+
+
 def test_atomic_path_over_a_folder_or_under_a_file_is_bad_input(tmp_path):
     (tmp_path / "a.json").mkdir()
     with pytest.raises(BadInputError, match="a folder is in the way"):

@@ -84,7 +84,12 @@ def exclusive_lock(path: str | Path, busy: str) -> Iterator[None]:
         return
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "a+", encoding="utf-8") as handle:
+    try:  # O_NOFOLLOW: a link planted at the lock's name must not get the pid written through it
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+    except OSError as exc:
+        what = "a symbolic link" if path.is_symlink() else exc.strerror
+        raise BadInputError(f"cannot use {path} as a lock file: {what}; remove it") from None
+    with os.fdopen(fd, "r+", encoding="utf-8") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
