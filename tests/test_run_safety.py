@@ -223,6 +223,33 @@ def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_b
     assert not (work / "runs" / ".run1.replaced").exists()
 
 
+def test_a_replacement_drops_the_old_run_at_its_first_checkpoint(trained, tmp_path):
+    """The old run is kept until the new one has a checkpoint, not until the new one ends:
+    a long replacement does not hold two runs on disk, and a kill after the first checkpoint
+    leaves no backup that blocks the next --force."""
+    from uavtl_cli.training.loop import Trainer
+
+    work, run = copy_run(trained, tmp_path)
+    stored = RunDir(run).read_config()
+    backup = work / "runs" / ".run1.replaced"
+    seen = []
+
+    class Watching(Trainer):
+        def train(self, on_episode=None):
+            def watch(finished, row, recent):
+                seen.append((finished, self.run.checkpoint.is_file(), backup.exists()))
+                if on_episode is not None:
+                    on_episode(finished, row, recent)
+
+            return super().train(on_episode=watch)
+
+    every_two = {**stored, "training": {**stored["training"], "checkpoint_every": 2}}
+    _replace_run1(work, every_two, Watching)
+    assert seen[0] == (1, False, True)  # no checkpoint yet: the old run is kept
+    assert [ep for ep, has_checkpoint, _ in seen if has_checkpoint] == [2, 3, 4]
+    assert not any(kept for _, has_checkpoint, kept in seen if has_checkpoint)
+
+
 @pytest.mark.parametrize(
     ("damage", "needle"),
     [

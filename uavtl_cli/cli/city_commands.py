@@ -194,7 +194,7 @@ def build_city(
     "--out",
     type=GivenPath(dir_okay=False),
     default=None,
-    help="PNG path [default: WORKDIR/cities/ENV-seedN.png].",
+    help="PNG path [default: WORKDIR/cities/ENV-seedN.png; with --map, beside the map file].",
 )
 def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, out):
     """Write a PNG: buildings and sites, and per band the SINR map with failure cells outlined.

@@ -48,7 +48,7 @@ from uavtl_cli.training.api import (
     "d_th",
     type=click.IntRange(min=0),
     default=None,
-    help="Failure budget d_th. [default: 10]",
+    help="Failure budget d_th. [default: the scenario's, 10]",
 )
 @click.option(
     "--config",

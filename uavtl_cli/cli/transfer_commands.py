@@ -26,9 +26,11 @@ from uavtl_cli.transfer.defaults import (
     show_default=True,
     help="The learner's band.",
 )
-@click.option("--episodes", type=click.IntRange(min=1), default=None, help="[default: 5000]")
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=None, help="[default: the teacher's]"
+)
 @click.option("--name", default=None, help="Run name [default: run1, run2, ...].")
-@click.option("--seed", type=click.IntRange(min=0), default=None, help="[default: 0]")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="[default: the teacher's]")
 @click.option(
     "--noise-std",
     type=click.FloatRange(min=0.0),

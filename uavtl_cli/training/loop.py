@@ -383,6 +383,7 @@ class Trainer:
                         self.refresh_probes()
                 if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
                     save_checkpoint(self.run.checkpoint, self.state())
+                    self.run.drop_backup()  # a --force replacement is now this run
                 if on_episode is not None:
                     on_episode(
                         finished,

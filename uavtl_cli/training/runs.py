@@ -64,15 +64,23 @@ def next_run_name(workdir: Path) -> str:
 @dataclass(frozen=True)
 class RunDir:
     """Paths of one run folder. ``replace``: the folder exists and ``--force`` replaces it;
-    it is removed only when the new run's files are written (``clear_replaced``), after every
-    input has been checked, so a refused command leaves the old run as it was."""
+    it is touched only when the new run's files are written (``replacing``; ``clear_replaced``
+    for the sweep), after every input has been checked, so a refused command leaves the old
+    run as it was."""
 
     root: Path
     replace: bool = False
+    backup: Path | None = None  # the run this one replaces (``replacing``), until its checkpoint
 
     @property
     def name(self) -> str:
         return self.root.name
+
+    def drop_backup(self) -> None:
+        """Remove the run that this one replaces once this one has a checkpoint: from then on
+        an interruption resumes the new run, and the old one is not needed."""
+        if self.backup is not None and self.checkpoint.is_file():
+            shutil.rmtree(self.backup, ignore_errors=True)
 
     @property
     def config(self) -> Path:
@@ -186,8 +194,10 @@ def interrupted_replacement(root: Path) -> BadInputError:
 def replacing(run: RunDir):
     """The folder of a run that ``--force`` replaces, for writing the new run into: the old
     folder is moved aside to ``.NAME.replaced`` (no run name starts with '.') and removed once
-    the new run has a checkpoint; a new run that fails or is stopped before its first
-    checkpoint is removed and the old folder put back, so nothing that existed is lost."""
+    the new run has a checkpoint (``RunDir.drop_backup``, called by the training loop after
+    each checkpoint, so a long run does not keep two runs on disk); a new run that fails or is
+    stopped before its first checkpoint is removed and the old folder put back, so nothing
+    that existed is lost."""
     if not (run.replace and run.root.exists()):
         yield RunDir(run.root)
         return
@@ -195,7 +205,7 @@ def replacing(run: RunDir):
     if backup.exists():
         raise interrupted_replacement(run.root)
     os.replace(run.root, backup)
-    new = RunDir(run.root)
+    new = RunDir(run.root, backup=backup)
     try:
         yield new
     except BaseException:
