@@ -18,6 +18,13 @@ policy's target copy. Per training step:
 5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
    infinite where pi* is zero).
 
+These are the paper's formulas. The defaults depart from them in three places
+(docs/training.md has the measurements): ``robust.constraint_discount`` is 1.0, so d's sums
+and Q_T count the failures undiscounted (the paper's eq. 9; spec 9's alpha is null);
+``robust.failure_cost`` is 1, so Q_C learns c + lambda d (``observe``); and
+``robust.cost_trace_cut`` is 0.5, so Q_C's n-step target is cut where the window leaves the
+cost-greedy move (``trace_cut.py``).
+
 With ``robust.twin_constraint`` (the default) Q_D is a pair of networks trained on the same
 targets, and steps 2-3 use their elementwise maximum: the LP favours actions whose Q_D is too
 low, and two estimates err low at the same action less often (TD3's clipped double Q, for a
