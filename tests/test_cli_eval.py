@@ -99,8 +99,32 @@ def test_plot_paths_and_check_city(work):
     )
     assert res.returncode == 0, res.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_check_city_exits_1_exactly_when_a_spec_8_check_fails(work):
+    """The tiny city is too easy (greedy solves everything at sub6, which holds no failure
+    cell): check-city prints the failed checks and exits 1; a shipped scenario passes every
+    check and exits 0."""
+    from uavtl_cli.config.scenario import load_scenario
+    from uavtl_cli.evaluation.evaluate import scenario_validity
+    from uavtl_cli.maps.cache import default_map_path, read_city_map
+
     res = uavtl("check-city", "--scenario", str(work / "tiny.yaml"), workdir=work)
-    assert res.returncode in (0, 1) and "scenario validity" in res.stdout
+    assert res.returncode == 1, res.stderr
+    cfg = load_scenario(path=work / "tiny.yaml")
+    rows = scenario_validity(read_city_map(default_map_path(work, cfg)))
+    sub6 = next(r for r in rows if r["band"] == "sub6")
+    # derived from the row's own figures, against spec 8's thresholds
+    assert sub6["failure_share"] < 0.05 and not sub6["checks"]["failures 5-40 %"]
+    assert sub6["greedy_success"] > 0.75 * sub6["oracle_success"]
+    assert not sub6["checks"]["greedy <= 0.75 oracle"]
+    for row in rows:
+        failed = [name for name, ok in row["checks"].items() if not ok]
+        assert failed and f"FAIL: {'; '.join(failed)}" in res.stdout
+
+    res = uavtl("check-city", "--env", "urban", "--samples", "500", workdir=work)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert res.stdout.count("all pass") == 2
 
 
 @pytest.mark.parametrize(

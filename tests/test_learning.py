@@ -1,5 +1,6 @@
-"""Learning on a small map: both agents end well above the random policy; the robust agent
-should respect the failure budget that the straight (greedy) path breaks."""
+"""Learning on a small map: both agents end well above the random policy and beat the straight
+path; the robust agent should respect the failure budget that the straight (greedy) path
+breaks."""
 
 from __future__ import annotations
 
@@ -83,9 +84,16 @@ def test_the_map_is_a_real_test(baselines):
 
 
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
-def test_agents_end_well_above_random(baselines, trained, algo):
+def test_agents_end_well_above_random_and_beat_greedy(baselines, trained, algo):
+    """Issue 4's bar on a small map: above random by a wide margin, and above the straight
+    path, which solves half the starts (a policy that only learnt the straight route would
+    pass the first bar, not the second). Measured 2026-12-25: robust 0.995, dueling 0.655,
+    greedy 0.50, random 0.08."""
     _, base = baselines
     assert trained[algo]["success_rate"] > base["random"]["success_rate"] + 0.4
+    assert trained[algo]["success_rate"] > base["greedy"]["success_rate"]
+    if algo == "robust":  # the constrained agent finds the detour on nearly every start
+        assert trained[algo]["normalized_success"] >= 0.9
 
 
 def test_robust_respects_the_budget(baselines, trained):

@@ -84,7 +84,11 @@ def test_array_factor_matches_literal_formula(band):
     np.testing.assert_allclose(got, want, atol=1e-6)
 
 
-@pytest.mark.parametrize(("band", "peak"), [("sub6", 17.03), ("mmwave", 26.06)])
+# TR 37.840's element peaks at 8 dBi; N elements in phase add 10 log10 N at boresight:
+# 8 + 10 log10 8 = 17.03 dBi (sub6, 8-element ULA), 8 + 10 log10 64 = 26.06 dBi (mmWave, 8 x 8)
+@pytest.mark.parametrize(
+    ("band", "peak"), [("sub6", 8 + 10 * np.log10(8)), ("mmwave", 8 + 10 * np.log10(64))]
+)
 def test_array_peak_gain(band, peak):
     b = {**BANDS[band], "array": {**BANDS[band]["array"], "tilt_deg": 0.0}}
     theta = np.linspace(0.5, 179.5, 3591)

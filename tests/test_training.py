@@ -332,6 +332,28 @@ def test_train_bad_input(tmp_path, args, fragment):
     assert fragment in lines[0] and "Traceback" not in res.stderr
 
 
+def test_device_cuda_without_cuda_is_one_line_and_leaves_no_run(tmp_path, monkeypatch):
+    """--device cuda on a machine without CUDA (as CI is) is refused before a run folder is
+    made; auto falls back to the CPU there and picks CUDA where it exists."""
+    from uavtl_cli.training.api import resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert resolve_device("auto") == "cpu" and resolve_device("cpu") == "cpu"
+    with pytest.raises(BadInputError, match="no CUDA device is available"):
+        resolve_device("cuda")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert resolve_device("auto") == "cuda" and resolve_device("cuda") == "cuda"
+    monkeypatch.undo()
+    if torch.cuda.is_available():
+        return  # the CLI half needs a machine without CUDA
+    scen, _ = _scenario_file(tmp_path)
+    res = uavtl("train", "--scenario", str(scen), "--device", "cuda", workdir=tmp_path / "w")
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1
+    assert lines[0] == "error: --device cuda: no CUDA device is available"
+    assert not (tmp_path / "w" / "runs" / "run1").exists()
+
+
 def test_impossible_long_start_curriculum_refused_before_the_run_folder(tmp_path):
     """long_start_min_steps above the scenario's N_max (40) is refused in one line, and no run
     folder is left behind to block the corrected command."""
