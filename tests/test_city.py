@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -86,3 +88,11 @@ def test_p1410_closed_form_limits():
     p = p1410_los_probability(np.array([0.0, 50.0, 500.0, 2000.0]), 25.0, 100.0, 0.5, 300.0, 50.0)
     assert p[0] == 1.0 and p[1] == 1.0  # m < 0 below the first crossing
     assert 0 < p[3] < p[2] < 1.0
+    # r = 500 m: r sqrt(alpha beta) / 1000 - 1 = 5.12, so m = 5 and six buildings are crossed,
+    # at heights h_n = h_tx - (n + 1/2)(h_tx - h_rx) / (m + 1) = 25 + 12.5 (n + 1/2)
+    heights = [31.25, 43.75, 56.25, 68.75, 81.25, 93.75]
+    want = math.prod(1.0 - math.exp(-(h**2) / (2 * 50.0**2)) for h in heights)
+    assert p[2] == pytest.approx(want, rel=1e-12)
+    # r = 2000 m: m = floor(23.49) = 23, 24 crossings
+    h = [25.0 + (n + 0.5) * 75.0 / 24 for n in range(24)]
+    assert p[3] == pytest.approx(math.prod(1.0 - math.exp(-(x**2) / 5000.0) for x in h), rel=1e-12)

@@ -78,18 +78,13 @@ def test_command_help(command, flag):
         assert option in result.output
 
 
-def test_group_help_lists_commands():
+def test_group_help_lists_commands_and_examples():
     result = CliRunner().invoke(cli, ["--help"], prog_name="uavtl")
     assert result.exit_code == 0, result.output
     assert "Usage: uavtl" in result.output
-    for command in ("build-city", "plot-city"):
+    for command in ("build-city", "plot-city", "check-city", "train", "transfer", "eval"):
         assert command in result.output
     assert "--version" in result.output
-
-
-def test_group_help_has_examples():
-    result = CliRunner().invoke(cli, ["--help"], prog_name="uavtl")
-    assert result.exit_code == 0
     assert "Examples" in result.output
 
 
@@ -135,6 +130,13 @@ def test_build_city_table_and_file(built):
     assert sorted(city.bands) == sorted(BANDS)
     assert city.no_fly.shape == (20, 20)
     assert not list(built["map"].parent.glob(".*.tmp-*"))
+    # the table's failure share and band difference are the written map's, band by band
+    differ = (city.bands["sub6"].failure != city.bands["mmwave"].failure).mean()
+    for band in BANDS:
+        line = next(x for x in out.splitlines() if re.match(rf"^\W*{band}\b", x))
+        cells = [c.strip() for c in re.split(r"[│|]", line) if c.strip()]
+        assert cells[0] == band and cells[1] == f"{city.bands[band].failure.mean():.3f}", line
+        assert cells[4] == f"{differ:.3f}", line
 
 
 def test_build_city_second_run_reuses_quickly(built):

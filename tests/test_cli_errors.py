@@ -256,12 +256,7 @@ def test_unexpected_exception_is_one_line_exit_1(monkeypatch, in_tmp):
     assert isinstance(debug.exception, RuntimeError)  # the traceback is there when asked for
 
 
-def test_keyboard_interrupt_exit_130(monkeypatch, in_tmp):
+def test_keyboard_interrupt_is_exactly_one_line_and_exit_130(monkeypatch, in_tmp):
     result = _invoke(monkeypatch, KeyboardInterrupt())
     assert result.exit_code == 130
-    assert [ln for ln in result.stderr.splitlines() if ln.strip()] == ["error: interrupted"]
-
-
-def test_keyboard_interrupt_is_exactly_one_line(monkeypatch, in_tmp):
-    result = _invoke(monkeypatch, KeyboardInterrupt())
     assert result.stderr == "error: interrupted\n"

@@ -135,3 +135,39 @@ def test_greedy_axis_rule():
     world = _world()
     pos = np.array([[0.0, 100.0], [150.0, 0.0], [150.0, 190.0], [200.0, 100.0], [100.0, 50.0]])
     assert greedy_actions(pos, world).tolist() == [0, 2, 3, 1, 0]  # ties go along x
+
+
+def test_evaluation_row_by_hand():
+    """Four starts, counted by hand. Steps are averaged over the successes; the ratio to the
+    oracle over the starts both solve (start 2 is left out of it: the oracle has no path
+    there, and the policy did not succeed either)."""
+    from dataclasses import replace
+
+    from uavtl_cli.evaluation.metrics import evaluation_row
+    from uavtl_cli.evaluation.rollout import Episodes
+
+    ep = Episodes(
+        success=np.array([True, True, False, False]),
+        reached_goal=np.array([True, True, True, False]),
+        steps=np.array([14, 12, 30, 40]),
+        failures=np.array([0, 3, 12, 1]),
+        violation=np.array([False, True, True, False]),
+        timeout=np.array([False, False, False, True]),
+        returns=np.array([-1.0, -2.0, -3.0, -6.0]),
+    )
+    oracle_steps = np.array([10, 12, -1, 20])  # -1: no path from start 2
+    row = evaluation_row("p", "r", "e", "sub6", 10, ep, oracle_steps)
+    assert row["episodes"] == 4 and row["d_th"] == 10
+    assert row["success_rate"] == 0.5
+    assert row["oracle_success_rate"] == 0.75
+    assert row["normalized_success"] == pytest.approx(0.5 / 0.75)
+    assert row["success_ci95"] == pytest.approx(list(wilson_by_hand(2, 4)))
+    assert row["mean_steps"] == 13.0  # (14 + 12) / 2
+    assert row["steps_ratio_to_oracle"] == pytest.approx(26 / 22)  # starts 0 and 1
+    assert row["mean_failures"] == 4.0 and row["violation_rate"] == 0.5
+    assert row["timeout_rate"] == 0.25 and row["mean_return"] == -3.0
+    # nothing solved, by the policy or the oracle: null step figures (JSON has no NaN)
+    nothing = replace(ep, success=np.zeros(4, bool), reached_goal=np.zeros(4, bool))
+    empty = evaluation_row("p", None, "e", "sub6", 10, nothing, np.full(4, -1))
+    assert empty["success_rate"] == 0.0 and empty["normalized_success"] is None
+    assert empty["mean_steps"] is None and empty["steps_ratio_to_oracle"] is None

@@ -332,6 +332,47 @@ def test_train_bad_input(tmp_path, args, fragment):
     assert fragment in lines[0] and "Traceback" not in res.stderr
 
 
+def test_training_config_layers_defaults_then_the_file_then_the_flags(tmp_path):
+    """Defaults <- --config <- flags, key by key: a flag wins over the file, the file over the
+    defaults, and a flag left out (None) leaves the file's value."""
+    from uavtl_cli.training.api import training_config
+
+    f = tmp_path / "c.yaml"
+    f.write_text(yaml.safe_dump({"seed": 3, "episodes": 40, "robust": {"q_lr": 2e-4}}))
+    defaults = resolve_training({})
+    cfg = training_config(str(f), {"seed": 5, "episodes": None, "algo": "dueling"})
+    assert cfg["seed"] == 5 and cfg["algo"] == "dueling"  # the flags
+    assert cfg["episodes"] == 40 and cfg["robust"]["q_lr"] == 2e-4  # the file
+    # the rest of the file's section and everything else: the defaults
+    assert cfg["robust"]["policy_lr"] == defaults["robust"]["policy_lr"]
+    assert cfg["batch_size"] == defaults["batch_size"]
+    assert training_config(None, {})["seed"] == defaults["seed"]
+    with pytest.raises(BadInputError, match="command line"):
+        training_config(str(f), {"episodes": 0})  # flags are validated too
+
+
+def test_train_flags_reach_the_stored_config_and_the_final_evaluation(tmp_path):
+    """``--seed`` over the file's seed and ``--d-th`` over the scenario's budget (the d_th
+    sweep of figure 4 relies on it) are what the run records and is evaluated with."""
+    scen, _ = _scenario_file(tmp_path)
+    small = tmp_path / "s.yaml"
+    small.write_text(yaml.safe_dump({**SMALL, "episodes": 2, "seed": 3}))
+    work = tmp_path / "w"
+    args = ["train", "--scenario", str(scen), "--config", str(small), "--quiet"]
+    res = uavtl(*args, "--seed", "5", "--d-th", "0", workdir=work)
+    assert res.returncode == 0, res.stderr
+    stored = yaml.safe_load((work / "runs" / "run1" / "config.yaml").read_text())
+    assert stored["training"]["seed"] == 5 and stored["training"]["episodes"] == 2
+    assert stored["scenario"]["mission"]["failure_budget"] == 0
+    assert SCENARIO.get("mission", {}).get("failure_budget", 10) != 0  # the flag changed it
+    row = json.loads((work / "runs" / "run1" / "final_eval.json").read_text())["rows"][0]
+    assert row["d_th"] == 0
+    # with no failure allowed, every episode with a failure is a violation: the share of
+    # violations is positive exactly when failures are, and at least mean failures / N_max
+    assert (row["violation_rate"] > 0) == (row["mean_failures"] > 0)
+    assert row["violation_rate"] >= row["mean_failures"] / 40 - 1e-12
+
+
 def test_device_cuda_without_cuda_is_one_line_and_leaves_no_run(tmp_path, monkeypatch):
     """--device cuda on a machine without CUDA (as CI is) is refused before a run folder is
     made; auto falls back to the CPU there and picks CUDA where it exists."""
