@@ -157,3 +157,23 @@ def test_eval_map_built_for_other_settings(work):
     assert res.returncode == 2
     assert res.stderr.startswith("error:") and "built for other settings" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_eval_of_a_run_repeats_its_final_evaluation(tmp_path_factory):
+    """``eval --run NAME`` with the run's own number of episodes flies the same starts with the
+    same weights as the final evaluation that training wrote: the same row, to the digit."""
+    from tests.run_helpers import make_trained
+
+    _, _, _, work = make_trained(tmp_path_factory)
+    final = json.loads((work / "runs" / "run1" / "final_eval.json").read_text())["rows"][0]
+    out = work / "again"
+    n = str(final["episodes"])
+    res = uavtl("eval", "--run", "run1", "--episodes", n, "--out", str(out), workdir=work)
+    assert res.returncode == 0, res.stderr
+    rows = json.loads((out / "eval.json").read_text())["rows"]
+    mine = next(r for r in rows if r.get("run") == "run1")
+    assert {k: mine[k] for k in final} == final
+    # the yardsticks of the same city and band sit beside it, on the same starts
+    assert {"oracle", "greedy"} <= {r["policy"] for r in rows}
+    oracle = next(r for r in rows if r["policy"] == "oracle")
+    assert oracle["success_rate"] == final["oracle_success_rate"]
