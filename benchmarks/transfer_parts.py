@@ -23,12 +23,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import episode_log, one_line_errors  # noqa: E402
 
 
 def main() -> None:
+    from uavtl_cli.io import atomic_write_text
     from uavtl_cli.training.api import prepare_run
     from uavtl_cli.training.load import find_run
     from uavtl_cli.training.loop import make_agent
@@ -51,6 +53,12 @@ def main() -> None:
     class FreshParts(AdvisedTrainer):
         def __init__(self, run, tcfg, world, eval_cfg, device="cpu", **kw):
             super().__init__(run, tcfg, world, eval_cfg, device, **kw)
+            # the run says it is a probe, so `uavtl report` keeps it apart from full transfers
+            config = yaml.safe_load(run.config.read_text(encoding="utf-8"))
+            config["probe"] = f"transfer_parts, fresh {args.fresh}, stopped at {args.stop}"
+            atomic_write_text(
+                run.config, yaml.safe_dump(config, sort_keys=False, default_flow_style=None)
+            )
             state = torch.get_rng_state()
             initial = make_agent(tcfg, world, device)  # the same seed: a fresh learner's weights
             torch.set_rng_state(state)
@@ -80,12 +88,9 @@ def main() -> None:
         over = log["violation"][: args.stop]
         bins = [int(over[i : i + 50].sum()) for i in range(0, len(over), 50)]
         evals = np.genfromtxt(find_run(args.workdir, name).evals_csv, delimiter=",", names=True)
+        columns = (np.atleast_1d(evals[k]) for k in ("episode", "success_rate", "violation_rate"))
         curve = [
-            f"{int(e)}: {s:.2f}/{v:.2f}"
-            for e, s, v in zip(
-                evals["episode"], evals["success_rate"], evals["violation_rate"], strict=True
-            )
-            if e <= args.stop
+            f"{int(e)}: {s:.2f}/{v:.2f}" for e, s, v in zip(*columns, strict=True) if e <= args.stop
         ]
         print(
             f"{name} | {bins} | {int(over.sum())} | {log['success'][: args.stop].mean():.3f} | "
