@@ -165,6 +165,16 @@ def write_run(root: Path, r: FixtureRun, level: float, rng: np.random.Generator)
     return r
 
 
+def matching(runs: list[FixtureRun], **match) -> list[FixtureRun]:
+    """The fixture runs whose fields equal ``match`` (what a test recomputes a number from)."""
+    return [r for r in runs if all(getattr(r, k) == v for k, v in match.items())]
+
+
+def sd(values) -> float:
+    """The sample SD the report shows (0 for a single value)."""
+    return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+
+
 def make_fixture_workdir(root: Path) -> list[FixtureRun]:
     """The synthetic work directory described in the module docstring."""
     rng = np.random.default_rng(7)

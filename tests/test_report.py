@@ -11,7 +11,7 @@ import pytest
 
 from tests.cli_helpers import run_uavtl
 from tests.figure_checks import assert_figure
-from tests.report_fixtures import FixtureRun, make_fixture_workdir
+from tests.report_fixtures import make_fixture_workdir, matching, sd
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test
 from uavtl_cli.evaluation.transfer_metrics import compare_runs
@@ -25,10 +25,6 @@ from uavtl_cli.training.runs import RunDir
 
 FIXTURE_FIGURES = [n for n in FIGURES if n != "fig6_radio_maps_highrise"]
 SUFFIXES = (".md", ".csv", ".tex", ".json")
-
-
-def sd(values) -> float:
-    return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
 
 
 @pytest.fixture(scope="module")
@@ -74,10 +70,6 @@ def test_figure_6_is_skipped_without_checkpoints(fixture):
     assert "highrise-robust-s2" in index and "unfinished" in index  # the note
 
 
-def _truth(runs: list[FixtureRun], **match) -> list[FixtureRun]:
-    return [r for r in runs if all(getattr(r, k) == v for k, v in match.items())]
-
-
 def test_final_success_table_matches_fixture_numbers(fixture):
     work, runs, _ = fixture
     rows = rows_of(work, "final_success")
@@ -85,7 +77,7 @@ def test_final_success_table_matches_fixture_numbers(fixture):
     keys = {(r.env, r.band, r.kind, r.algo, r.d_th) for r in finished}
     assert len(rows) == len(keys) == 2 * 2 * 3 + 2  # envs x algos x kinds, plus the d_th sweep
     for row in rows:
-        group = _truth(
+        group = matching(
             finished,
             env=row["env"],
             band=row["band"],
@@ -115,7 +107,7 @@ def test_final_success_table_matches_fixture_numbers(fixture):
 def test_transfer_tables_pair_runs_and_match_compare_runs(fixture):
     work, runs, _ = fixture
     pairs = rows_of(work, "transfer_pairs")
-    transfers = _truth(runs, kind="transfer")
+    transfers = matching(runs, kind="transfer")
     assert sorted(p["run"] for p in pairs) == sorted(r.name for r in transfers)
     for p in pairs:
         t = next(r for r in transfers if r.name == p["run"])
@@ -262,7 +254,7 @@ def test_ablation_table_compares_with_full_runs_of_the_same_seed(fixture):
     abl = {r.seed: r for r in runs if r.ablation == "no weights"}
     full = {
         r.seed: r
-        for r in _truth(runs, kind="transfer", env="highrise", algo="robust")
+        for r in matching(runs, kind="transfer", env="highrise", algo="robust")
         if r.ablation == "full"
     }
     assert row["full_runs"] == [full[s].name for s in sorted(abl)]

@@ -7,17 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.report_fixtures import FixtureRun, make_fixture_workdir
+from tests.report_fixtures import make_fixture_workdir, matching, sd
 from uavtl_cli.report.collect import collect_runs, default_d_th
 from uavtl_cli.report.figures import aggregate_curves, failure_bars, moving_average
-
-
-def sd(values) -> float:
-    return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
-
-
-def _truth(runs: list[FixtureRun], **match) -> list[FixtureRun]:
-    return [r for r in runs if all(getattr(r, k) == v for k, v in match.items())]
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +24,7 @@ def test_failure_bars_average_finished_teachers_over_seeds(fixture):
     bars = failure_bars(infos, lambda env: default_d_th(env, infos))
     assert set(bars) == {(e, a) for e in ("highrise", "urban") for a in ("robust", "dueling")}
     for (env, algo), (mean, band, n) in bars.items():
-        group = _truth(runs, env=env, algo=algo, kind="teacher", d_th=10, finished=True)
+        group = matching(runs, env=env, algo=algo, kind="teacher", d_th=10, finished=True)
         values = [r.episodes["failures"].mean() for r in group]
         assert n == len(values) == 2  # the unfinished highrise seed 2 is left out
         assert mean == pytest.approx(np.mean(values)) and band == pytest.approx(sd(values))
@@ -86,7 +78,7 @@ def test_figure_lines_are_the_mean_over_seeds_of_the_runs_curves(
     for env, ax in panels.items():
         lines = {ln.get_label(): ln for ln in ax.get_lines()}
         for label, match in groups.items():
-            group = [r for r in _truth(runs, env=env, **match) if r.ablation in ("-", "full")]
+            group = [r for r in matching(runs, env=env, **match) if r.ablation in ("-", "full")]
             line = lines[f"{label} (n={len(group)})"]
             x, want = _mean_curve(group)
             assert np.asarray(line.get_xdata()).tolist() == x
