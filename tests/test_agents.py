@@ -461,3 +461,27 @@ def test_straight_share_takes_the_free_space_move_that_often():
     assert draws[1.0][nearest] == 1.0 and draws[0.0][nearest] < 0.9
     with pytest.raises(BadInputError):
         resolve_training({"algo": "robust", "robust": {"straight_share": 1.5}})
+
+
+def test_paper_settings_config_builds_the_papers_networks_and_starts():
+    """benchmarks/paper_settings.yaml, the configuration issue 4's timing target is measured
+    on, must give the paper's computation per step: Q_C and one Q_D of 64-64-32, Q_C's targets
+    uncut, uniform training starts; each of these differs from the shipped default, so a
+    changed default cannot silently turn the timed run into the default's."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "paper_settings.yaml"
+    paper = resolve_training({**yaml.safe_load(path.read_text()), "algo": "robust"})
+    default = resolve_training({"algo": "robust"})
+    for key in ("q_hidden", "twin_constraint", "cost_trace_cut"):
+        assert paper["robust"][key] != default["robust"][key], key
+    # the default is null: 0.3 for a robust run wherever the world holds long missions
+    assert paper["long_start_share"] == 0.0 and default["long_start_share"] is None
+    paper["robust"]["init_steps"] = 0  # the fit is not what is checked here
+    agent = make_agent(paper, make_world(), "cpu")
+    widths = [m.out_features for m in agent.q_c.modules() if isinstance(m, torch.nn.Linear)]
+    assert widths[:-1] == [64, 64, 32] and widths[-1] == agent.n_actions
+    assert agent.network_names == ("q_c", "q_d", "policy") and not hasattr(agent, "q_d2")
+    assert agent.switches.cost_trace_cut is None
