@@ -76,3 +76,38 @@ def test_a_probe_run_is_a_variant_of_its_own_not_a_full_transfer(fixture, tmp_pa
     full = next(r for r in rows if r["ablation"] == "full")
     assert probe.name not in full["runs"] and t.name in full["runs"]
     assert any(probe.name in r["runs"] for r in rows if r["ablation"].startswith("probe"))
+
+
+def test_runs_of_different_configurations_or_a_repeated_seed_are_flagged(fixture, tmp_path):
+    """The report averages a group's runs as seeds of one configuration. A teacher of another
+    configuration (benchmarks/paper_settings.yaml beside the default) or a second run of the
+    same seed, in the same work directory, was averaged in silence."""
+    import yaml
+
+    work, runs = fixture
+    mine = tmp_path / "w"
+    shutil.copytree(work / "runs", mine / "runs")
+    _, _, clean = collect_runs([mine])
+    assert not any("pools runs" in n or "is counted" in n for n in clean), clean
+    t = next(r for r in runs if r.kind == "teacher" and r.algo == "robust" and r.d_th == 10)
+    other = mine / "runs" / f"{t.env}-robust-paper-s9"
+    shutil.copytree(mine / "runs" / t.name, other)
+    config = yaml.safe_load((other / "config.yaml").read_text())
+    config["training"]["seed"] = 9  # a seed of its own: only the configuration differs
+    config["training"]["policy_process"] = True  # speed only: not a difference
+    config["training"]["robust"]["q_hidden"] = [64, 64, 32]
+    config["training"]["robust"]["twin_constraint"] = False
+    config["training"]["dueling"]["lr"] = 0.5  # the other algorithm's section: unused
+    (other / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    repeat = mine / "runs" / f"{t.name}-again"
+    shutil.copytree(mine / "runs" / t.name, repeat)
+    _, _, notes = collect_runs([mine])
+    pooled = [n for n in notes if "pools runs" in n]
+    assert len(pooled) == 1, notes
+    assert f"{t.env}/sub6/teacher/robust/-/10/-" in pooled[0]
+    assert "robust.q_hidden, robust.twin_constraint (" in pooled[0]
+    assert other.name in pooled[0] and t.name in pooled[0]
+    assert "policy_process" not in pooled[0] and "dueling" not in pooled[0]
+    counted = [n for n in notes if "is counted" in n]
+    assert len(counted) == 1 and f"seed {t.seed} is counted 2 times" in counted[0], notes
+    assert t.name in counted[0] and repeat.name in counted[0]

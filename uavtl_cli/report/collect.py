@@ -8,7 +8,7 @@ final_eval.json, checkpoints/latest.pt), never by training: this module turns pa
 from __future__ import annotations
 
 import csv
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +23,11 @@ from uavtl_cli.training.runs import RunDir
 TRANSFER_OPTIONS = ("weights", "advice", "prefill", "teacher_transitions")
 FULL = "full"  # the ablation label of a transfer run with every option on
 NO_ABLATION = "-"  # teachers and scratch runs
+# Training keys that change a run's speed or name its seed, not what the seeds of one
+# configuration share (the policy process is bit-identical to the in-process update).
+SEED_AND_SPEED_KEYS = frozenset({"seed", "torch_threads", "policy_process", "checkpoint_every"})
+# Transfer keys that name each seed's own teacher run.
+TEACHER_IDENTITY_KEYS = frozenset({"teacher", "teacher_config_sha256", "teacher_city_sha256"})
 
 
 @dataclass
@@ -44,6 +49,7 @@ class RunInfo:
     final: dict | None = None
     episodes: dict[str, np.ndarray] = field(default_factory=dict)
     evals: dict[str, np.ndarray] = field(default_factory=dict)
+    settings: dict[str, str] = field(default_factory=dict)  # ``config_settings`` of the run
 
     @property
     def name(self) -> str:
@@ -165,6 +171,30 @@ def _ablation_label(transfer: dict, probe: object = None) -> str:
     return FULL if not off else ", ".join(off)
 
 
+def config_settings(config: dict) -> dict[str, str]:
+    """What the seeds of one configuration share: the training keys (the other algorithm's
+    section left out) and the transfer keys, flattened to ``section.key: repr(value)``,
+    without the seed, the speed-only keys and the teacher's name."""
+    training = config.get("training") or {}
+    unused = {"robust": "dueling", "dueling": "robust"}.get(training.get("algo"))
+    out: dict[str, str] = {}
+
+    def walk(d: dict, prefix: str, skip: frozenset) -> None:
+        for k, v in d.items():
+            if k in skip or (not prefix and k == unused):
+                continue
+            if isinstance(v, dict):
+                walk(v, f"{prefix}{k}.", frozenset())
+            else:
+                out[f"{prefix}{k}"] = repr(v)
+
+    walk(training, "", SEED_AND_SPEED_KEYS)
+    transfer = config.get("transfer") or training.get("transfer")
+    if isinstance(transfer, dict):
+        walk(transfer, "transfer.", TEACHER_IDENTITY_KEYS)
+    return out
+
+
 def read_run(path: Path) -> RunInfo:
     """Classify one run folder and read its metrics. Raises BadInputError when unreadable."""
     run = RunDir(Path(path))
@@ -191,6 +221,7 @@ def read_run(path: Path) -> RunInfo:
         final=final,
         episodes=read_csv_columns(run.episodes_csv),
         evals=read_csv_columns(run.evals_csv),
+        settings=config_settings(config),
     )
 
 
@@ -207,6 +238,7 @@ def collect_runs(paths: Iterable[Path]) -> tuple[list[RunInfo], list[Path], list
             notes.append(f"skipped run folder {folder}: {exc}")
     if not infos:
         raise BadInputError(f"no readable runs in {', '.join(str(f) for f in folders)}")
+    notes.extend(pooling_notes(infos))
     unfinished = [i.name for i in infos if not i.finished]
     if unfinished:
         notes.append(
@@ -227,6 +259,35 @@ def group_runs(runs: Iterable[RunInfo]) -> dict[tuple, list[RunInfo]]:
     for r in runs:
         groups[r.group_key()].append(r)
     return dict(sorted(groups.items(), key=lambda kv: sort_key(kv[0])))
+
+
+def pooling_notes(runs: Iterable[RunInfo]) -> list[str]:
+    """Warnings for groups that are not seeds of one configuration: the report averages a
+    group's runs as seeds, so runs that differ in a training or transfer key (a benchmark's
+    configuration beside the default, a 150-episode run beside a 5000-episode one), or that
+    repeat a seed, would be averaged without it showing in the tables."""
+    notes = []
+    for key, group in group_runs(runs).items():
+        label = "/".join(str(v) for v in key)
+        keys = sorted({k for r in group for k in r.settings})
+        differ = [k for k in keys if len({r.settings.get(k) for r in group}) > 1]
+        if differ:
+            shown = ", ".join(differ[:6]) + (
+                f" and {len(differ) - 6} more" if len(differ) > 6 else ""
+            )
+            notes.append(
+                f"group {label} pools runs whose configurations differ in {shown} "
+                f"({', '.join(sorted(r.name for r in group))}): its rows average them as seeds "
+                "of one configuration; report such runs from separate folders"
+            )
+        repeats = [seed for seed, n in sorted(Counter(r.seed for r in group).items()) if n > 1]
+        for seed in repeats:
+            names = sorted(r.name for r in group if r.seed == seed)
+            notes.append(
+                f"group {label}: seed {seed} is counted {len(names)} times "
+                f"({', '.join(names)}): repeats of one seed are not independent seeds"
+            )
+    return notes
 
 
 def default_d_th(env: str, runs: Iterable[RunInfo]) -> int:
