@@ -171,28 +171,29 @@ def _ablation_label(transfer: dict, probe: object = None) -> str:
     return FULL if not off else ", ".join(off)
 
 
+def flatten(d: dict, prefix: str = "") -> dict:
+    """A nested mapping as one level of ``prefix.key.subkey: value``."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def config_settings(config: dict) -> dict[str, str]:
     """What the seeds of one configuration share: the training keys (the other algorithm's
     section left out) and the transfer keys, flattened to ``section.key: repr(value)``,
     without the seed, the speed-only keys and the teacher's name."""
     training = config.get("training") or {}
     unused = {"robust": "dueling", "dueling": "robust"}.get(training.get("algo"))
-    out: dict[str, str] = {}
-
-    def walk(d: dict, prefix: str, skip: frozenset) -> None:
-        for k, v in d.items():
-            if k in skip or (not prefix and k == unused):
-                continue
-            if isinstance(v, dict):
-                walk(v, f"{prefix}{k}.", frozenset())
-            else:
-                out[f"{prefix}{k}"] = repr(v)
-
-    walk(training, "", SEED_AND_SPEED_KEYS)
+    skip = SEED_AND_SPEED_KEYS | {unused}
+    kept = {k: v for k, v in training.items() if k not in skip}
     transfer = config.get("transfer") or training.get("transfer")
     if isinstance(transfer, dict):
-        walk(transfer, "transfer.", TEACHER_IDENTITY_KEYS)
-    return out
+        kept["transfer"] = {k: v for k, v in transfer.items() if k not in TEACHER_IDENTITY_KEYS}
+    return {k: repr(v) for k, v in flatten(kept).items()}
 
 
 def read_run(path: Path) -> RunInfo:

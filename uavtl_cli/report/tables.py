@@ -18,6 +18,7 @@ from uavtl_cli.report.collect import (
     NO_ABLATION,
     RunInfo,
     Skip,
+    flatten,
     group_runs,
     mean_sd,
     sort_key,
@@ -144,16 +145,6 @@ def _scratch_for(t: RunInfo, runs: list[RunInfo]) -> list[RunInfo]:
     )
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
@@ -199,7 +190,7 @@ def transfer_rows(
             "run": t.name,
             "scratch_run": s.name,
         }
-        pair.update({k: v for k, v in _flatten(dict(metrics)).items() if k not in pair})
+        pair.update({k: v for k, v in flatten(dict(metrics)).items() if k not in pair})
         notes.extend(f"transfer run {t.name} vs {s.name}: {w}" for w in pair.get("warnings", []))
         pairs.append(pair)
     if not pairs:
