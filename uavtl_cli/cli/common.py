@@ -8,11 +8,10 @@ from pathlib import Path
 
 import click
 
+from uavtl_cli.config.workdir import DEFAULT_WORKDIR
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import file_in_the_way
 from uavtl_cli.progress import band_progress, console, progress_bar  # noqa: F401 - re-exported
-
-DEFAULT_WORKDIR = "uavtl-work"
 
 
 class GivenPath(click.Path):

@@ -8,13 +8,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uavtl_cli.config.workdir import resolve_workdir
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.sim.core import UAVBatch, _step_kernel
 from uavtl_cli.sim.world import World, sample_starts, world_from_city
@@ -32,7 +32,6 @@ def load_world(
     samples: int | None = None,
 ) -> World:
     """Build or reuse the city map in ``workdir`` and return one band's world."""
-    from uavtl_cli.cli.common import DEFAULT_WORKDIR
     from uavtl_cli.config.scenario import load_scenario, with_overrides
     from uavtl_cli.maps.builder import BANDS
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
@@ -43,8 +42,7 @@ def load_world(
     overrides = {k: v for k, v in (("seed", seed), ("map.samples", samples)) if v is not None}
     if overrides:
         cfg = with_overrides(cfg, overrides)
-    workdir = workdir or os.environ.get("UAVTL_WORKDIR") or DEFAULT_WORKDIR  # as the CLI
-    path = default_map_path(Path(workdir), cfg)
+    path = default_map_path(resolve_workdir(workdir), cfg)
     city, _ = ensure_city_map(cfg, path, ["sub6", "mmwave"])
     return world_from_city(city, band, d_th)
 
