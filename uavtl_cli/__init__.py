@@ -15,10 +15,16 @@ __all__ = ["__version__"]
 
 
 def _register_gymnasium() -> None:
+    """One id for both: ``gymnasium.make`` gives the single env, ``gymnasium.make_vec`` the
+    native vector env (its default vectorization mode once a vector entry point exists)."""
     import gymnasium
 
     if "uavtl/UAVPath-v0" not in gymnasium.registry:
-        gymnasium.register(id="uavtl/UAVPath-v0", entry_point="uavtl_cli.sim.env:UAVPathEnv")
+        gymnasium.register(
+            id="uavtl/UAVPath-v0",
+            entry_point="uavtl_cli.sim.env:UAVPathEnv",
+            vector_entry_point="uavtl_cli.sim.vector_env:UAVPathVectorEnv",
+        )
 
 
 from uavtl_cli.signals import quiet_early_ctrl_c  # noqa: E402 - before the heavy imports

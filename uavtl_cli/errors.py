@@ -17,3 +17,8 @@ class BadInputError(UavtlError):
 
 class CacheError(BadInputError):
     """An HDF5 map file that is damaged, of another format, or built for other settings."""
+
+
+class EnvArgumentError(BadInputError, ValueError):
+    """A bad argument to the Gymnasium environments (a band, a scenario, ``num_envs``, a reset
+    option): Gymnasium code expects a ValueError, the CLI a BadInputError; this is both."""

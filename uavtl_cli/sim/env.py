@@ -3,7 +3,8 @@
 ``gymnasium.make("uavtl/UAVPath-v0", env="highrise", band="sub6", seed=0, workdir=...)`` builds
 (or reuses) the city and returns this environment. ``info`` carries ``cost`` (c),
 ``constraint_cost`` (d = F(q')), ``failures_so_far`` and, at the end, ``is_success``; the reward
--(c + lambda_d d) is for unconstrained agents.
+-(c + lambda_d d) is for unconstrained agents. ``gymnasium.make_vec`` with the same id gives
+the native vector env (``sim/vector_env.py``); docs/environment.md describes both.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from gymnasium import spaces
 
 from uavtl_cli.config.workdir import resolve_workdir
-from uavtl_cli.errors import BadInputError
+from uavtl_cli.errors import BadInputError, EnvArgumentError
 from uavtl_cli.sim.core import UAVBatch, _step_kernel
 from uavtl_cli.sim.world import World, sample_starts, world_from_city
 
@@ -31,20 +32,45 @@ def load_world(
     d_th: int | None = None,
     samples: int | None = None,
 ) -> World:
-    """Build or reuse the city map in ``workdir`` and return one band's world."""
+    """Build or reuse the city map in ``workdir`` and return one band's world. A bad band,
+    scenario or ``d_th`` is an EnvArgumentError (a ValueError with a one-line message); a
+    damaged map file stays the cache's own error."""
     from uavtl_cli.config.scenario import load_scenario, with_overrides
     from uavtl_cli.maps.builder import BANDS
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
 
     if band not in BANDS:
-        raise BadInputError(f"unknown band {band!r} (choose from {', '.join(BANDS)})")
-    cfg = load_scenario(None if scenario else env, scenario)
-    overrides = {k: v for k, v in (("seed", seed), ("map.samples", samples)) if v is not None}
-    if overrides:
-        cfg = with_overrides(cfg, overrides)
+        raise EnvArgumentError(f"unknown band {band!r} (choose from {', '.join(BANDS)})")
+    try:
+        cfg = load_scenario(None if scenario else env, scenario)
+        overrides = {k: v for k, v in (("seed", seed), ("map.samples", samples)) if v is not None}
+        if overrides:
+            cfg = with_overrides(cfg, overrides)
+    except BadInputError as exc:
+        raise EnvArgumentError(str(exc)) from None
     path = default_map_path(resolve_workdir(workdir), cfg)
     city, _ = ensure_city_map(cfg, path, ["sub6", "mmwave"])
-    return world_from_city(city, band, d_th)
+    try:
+        return world_from_city(city, band, d_th)
+    except BadInputError as exc:
+        raise EnvArgumentError(str(exc)) from None
+
+
+def start_option(value, n: int | None = None) -> np.ndarray:
+    """``options["start"]`` as float64: an (x, y) pair, or for ``n`` sub-envs also (n, 2) rows.
+    Anything else is a one-line EnvArgumentError, not a reshape error from NumPy."""
+    shapes = "(2,)" if n is None else f"(2,) or ({n}, 2)"
+    try:
+        start = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise EnvArgumentError(
+            f"options['start'] must be numbers of shape {shapes} [m], got {value!r}"
+        ) from None
+    if start.shape != (2,) and (n is None or start.shape != (n, 2)):
+        raise EnvArgumentError(
+            f"options['start'] must have shape {shapes} [m], got shape {start.shape}"
+        )
+    return start
 
 
 class UAVPathEnv(gym.Env):
@@ -87,11 +113,12 @@ class UAVPathEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options and "start" in options:
-            start = np.asarray(options["start"], dtype=float).reshape(1, 2)
+            start = start_option(options["start"]).reshape(1, 2)
         else:
             start = sample_starts(self.world, 1, self.np_random)
         obs = self._batch.reset(start)[0]
-        return obs, {"failures_so_far": 0, "start_m": start[0].tolist()}
+        # start_m is an array so that vector envs batch it as (n, 2), not as an object array
+        return obs, {"failures_so_far": 0, "start_m": start[0].copy()}
 
     def step(self, action):
         if self._batch.done[0]:
