@@ -81,34 +81,53 @@ def _draw_start(fn, state, area, cell, failure, no_fly, goal_x, goal_y, goal_w):
             return bx, by
 
 
+# Rows of the blocks a step writes (fresh each step, so the arrays handed out are never reused).
+# float64: reward, cost, constraint_cost, then final_info's cost and constraint_cost.
+_F_REWARD, _F_COST, _F_CONSTRAINT, _F_FINAL_COST, _F_FINAL_CONSTRAINT = range(5)
+# bool: terminated, truncated, the masks of cost and constraint_cost (not finished), the mask of
+# failures_so_far (all), seven copies of the finished mask, final_info's is_success.
+_B_TERM, _B_TRUNC, _B_COST, _B_CONSTRAINT, _B_ALL, _B_DONE = range(6)
+_N_DONE_MASKS = 7
+_B_SUCCESS = _B_DONE + _N_DONE_MASKS
+# int64: failures_so_far (0 after a reset), final_info's failures_so_far.
+_I_FAILURES, _I_FINAL_FAILURES = range(2)
+
+
+@nb.njit(cache=True)
+def _restart(k, x, y, x0, y0, off, steps, failures, done, reached, obs, start_m, area):
+    x0[k] = x
+    y0[k] = y
+    off[k, 0] = 0
+    off[k, 1] = 0
+    steps[k] = 0
+    failures[k] = 0
+    done[k] = False
+    reached[k] = False
+    obs[k, 0] = x / area
+    obs[k, 1] = y / area
+    start_m[k, 0] = x
+    start_m[k, 1] = y
+
+
 @nb.njit(cache=True)
 def _reset_kernel(
     mask, given, use_given, fn, states, x0, y0, off, steps, failures, done, reached, obs, start_m,
-    area, cell, failure, no_fly, goal_x, goal_y, goal_w,
+    area, cell, failure, no_fly, goal_x, goal_y, goal_w, step_m,
 ):  # fmt: skip
-    """Restart the masked sub-envs at ``given`` starts or at starts drawn from their streams."""
+    """Restart the masked sub-envs at ``given`` starts or at starts drawn from their streams;
+    the others keep flying and report where they are (as UAVBatch.observations)."""
     for k in range(x0.shape[0]):
         if not mask[k]:
+            obs[k, 0] = (x0[k] + step_m * off[k, 0]) / area
+            obs[k, 1] = (y0[k] + step_m * off[k, 1]) / area
             start_m[k, 0] = 0.0
             start_m[k, 1] = 0.0
-            continue
-        if use_given:
-            x = given[k, 0]
-            y = given[k, 1]
+        elif use_given:
+            _restart(k, given[k, 0], given[k, 1], x0, y0, off, steps, failures, done, reached,
+                     obs, start_m, area)  # fmt: skip
         else:
             x, y = _draw_start(fn, states[k], area, cell, failure, no_fly, goal_x, goal_y, goal_w)
-        x0[k] = x
-        y0[k] = y
-        off[k, 0] = 0
-        off[k, 1] = 0
-        steps[k] = 0
-        failures[k] = 0
-        done[k] = False
-        reached[k] = False
-        obs[k, 0] = x / area
-        obs[k, 1] = y / area
-        start_m[k, 0] = x
-        start_m[k, 1] = y
+            _restart(k, x, y, x0, y0, off, steps, failures, done, reached, obs, start_m, area)
 
 
 @nb.njit(cache=True)
@@ -116,58 +135,56 @@ def _vec_step_kernel(
     x0, y0, off, steps, failures, done, reached, actions,
     moves, step_m, area, cell, failure, no_fly, goal_x, goal_y, goal_w, max_steps, budget,
     move_penalty, failure_penalty, terminate_on_violation,
-    reward, cost, constraint, terminated, truncated, obs,
-    fn, states, info_cost, info_constraint, start_m,
-    final_obs, final_cost, final_constraint, final_failures, final_success,
+    fn, states, fl, bo, it, obs, start_m, final_obs,
 ):  # fmt: skip
-    """One step of every sub-env, then SAME_STEP autoreset of the finished ones. Returns the
-    number finished, or -1 - k if action k is outside the move table (nothing is stepped)."""
+    """One step of every sub-env, then SAME_STEP autoreset of the finished ones, writing the
+    blocks ``fl``, ``bo``, ``it`` (rows above) and ``obs``, ``start_m``, ``final_obs``. Returns
+    the number finished, or -1 - k if action k is outside the move table (nothing is stepped)."""
     n_actions = moves.shape[0]
     for k in range(actions.shape[0]):
         if actions[k] < 0 or actions[k] >= n_actions:
             return -1 - k
+    cost = fl[_F_COST]
+    constraint = fl[_F_CONSTRAINT]
+    terminated = bo[_B_TERM]
+    truncated = bo[_B_TRUNC]
     _step_kernel(
         x0, y0, off, steps, failures, done, reached, actions,
         moves, step_m, area, cell, failure, no_fly, goal_x, goal_y, goal_w, max_steps, budget,
         move_penalty, failure_penalty, terminate_on_violation,
-        reward, cost, constraint, terminated, truncated, obs,
+        fl[_F_REWARD], cost, constraint, terminated, truncated, obs,
     )  # fmt: skip
     n_done = 0
     for k in range(x0.shape[0]):
-        if not (terminated[k] or truncated[k]):
-            info_cost[k] = cost[k]
-            info_constraint[k] = constraint[k]
+        fin = terminated[k] or truncated[k]
+        bo[_B_COST, k] = not fin
+        bo[_B_CONSTRAINT, k] = not fin
+        bo[_B_ALL, k] = True
+        for r in range(_B_DONE, _B_DONE + _N_DONE_MASKS):
+            bo[r, k] = fin
+        if not fin:
+            fl[_F_FINAL_COST, k] = 0.0
+            fl[_F_FINAL_CONSTRAINT, k] = 0.0
+            bo[_B_SUCCESS, k] = False
+            it[_I_FAILURES, k] = failures[k]
+            it[_I_FINAL_FAILURES, k] = 0
             start_m[k, 0] = 0.0
             start_m[k, 1] = 0.0
             final_obs[k, 0] = 0.0
             final_obs[k, 1] = 0.0
-            final_cost[k] = 0.0
-            final_constraint[k] = 0.0
-            final_failures[k] = 0
-            final_success[k] = False
             continue
         n_done += 1
         final_obs[k, 0] = obs[k, 0]
         final_obs[k, 1] = obs[k, 1]
-        final_cost[k] = cost[k]
-        final_constraint[k] = constraint[k]
-        final_failures[k] = failures[k]
-        final_success[k] = reached[k] and failures[k] <= budget
-        info_cost[k] = 0.0  # as SyncVectorEnv: the reset's info has no cost
-        info_constraint[k] = 0.0
+        fl[_F_FINAL_COST, k] = cost[k]
+        fl[_F_FINAL_CONSTRAINT, k] = constraint[k]
+        cost[k] = 0.0  # as SyncVectorEnv: the reset's info has no cost
+        constraint[k] = 0.0
+        bo[_B_SUCCESS, k] = reached[k] and failures[k] <= budget
+        it[_I_FINAL_FAILURES, k] = failures[k]
+        it[_I_FAILURES, k] = 0
         x, y = _draw_start(fn, states[k], area, cell, failure, no_fly, goal_x, goal_y, goal_w)
-        x0[k] = x
-        y0[k] = y
-        off[k, 0] = 0
-        off[k, 1] = 0
-        steps[k] = 0
-        failures[k] = 0
-        done[k] = False
-        reached[k] = False
-        obs[k, 0] = x / area
-        obs[k, 1] = y / area
-        start_m[k, 0] = x
-        start_m[k, 1] = y
+        _restart(k, x, y, x0, y0, off, steps, failures, done, reached, obs, start_m, area)
     return n_done
 
 
@@ -207,38 +224,16 @@ class UAVPathVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self.action_space = batch_space(self.single_action_space, n)
 
-        self._batch = b = UAVBatch(w, n)
+        self._batch = b = UAVBatch(w, n)  # the flight state; its own output buffers go unused
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._states = np.zeros(n, dtype=np.uint64)  # each generator's bit-generator state
         self._fn = np.uint64(_next_double_address())
         self._started = False
         self._has_free_cell = not (w.failure.astype(bool) | w.no_fly.astype(bool)).all()
-        self._start_m = np.zeros((n, 2))
-        self._info_cost = np.zeros(n)
-        self._info_constraint = np.zeros(n)
-        self._final_obs = np.zeros((n, 2), dtype=np.float32)
-        self._final_cost = np.zeros(n)
-        self._final_constraint = np.zeros(n)
-        self._final_failures = np.zeros(n, dtype=np.int64)
-        self._final_success = np.zeros(n, dtype=np.bool_)
-        o = b._out
-        # Pre-bound kernel arguments (as in UAVPathEnv): a step is one compiled call, then copies.
-        self._pre = (b.start[:, 0], b.start[:, 1], b.offset, b.steps, b.failures, b.done)
-        self._pre += (b.reached_goal,)
-        self._post = (
-            *b._const,
-            *vars(o).values(),
-            self._fn,
-            self._states,
-            self._info_cost,
-            self._info_constraint,
-            self._start_m,
-            self._final_obs,
-            self._final_cost,
-            self._final_constraint,
-            self._final_failures,
-            self._final_success,
-        )
+        # Pre-bound kernel arguments (as in UAVPathEnv): a step is one compiled call.
+        self._state = (b.start[:, 0], b.start[:, 1], b.offset, b.steps, b.failures, b.done)
+        self._state += (b.reached_goal,)
+        self._step_const = (*b._const, self._fn, self._states)
         self._map_args = (
             w.area_m,
             w.cell_size_m,
@@ -247,6 +242,7 @@ class UAVPathVectorEnv(VectorEnv):
             w.goal_m[0],
             w.goal_m[1],
             w.goal_half_width_m,
+            w.step_m,
         )
 
     def _seed(self, seed: int | list[int | None] | None, mask: np.ndarray) -> None:
@@ -296,20 +292,20 @@ class UAVPathVectorEnv(VectorEnv):
             w = self.world
             raise BadInputError(f"{w.env}/{w.band}: no cell is free of radio failure")
         self._seed(seed, mask)
-        b = self._batch
-        obs = b._out.observation
+        obs = np.empty((n, 2), dtype=np.float32)
+        start_m = np.empty((n, 2))
         _reset_kernel(
-            mask, given, use_given, self._fn, self._states, *self._pre, obs, self._start_m,
+            mask, given, use_given, self._fn, self._states, *self._state, obs, start_m,
             *self._map_args,
         )  # fmt: skip
         self._started = True
         info = {
             "failures_so_far": np.zeros(n, dtype=np.int64),
             "_failures_so_far": mask.copy(),
-            "start_m": self._start_m.copy(),
+            "start_m": start_m,
             "_start_m": mask.copy(),
         }
-        return obs.copy(), info
+        return obs, info
 
     def step(
         self, actions: np.ndarray
@@ -318,53 +314,54 @@ class UAVPathVectorEnv(VectorEnv):
         observation and info in ``info["final_obs"]`` and ``info["final_info"]``."""
         if not self._started:
             raise RuntimeError("step() called before reset()")
+        n = self.num_envs
         a = actions
         if not (isinstance(a, np.ndarray) and a.dtype == np.int64):
             a = np.asarray(actions)
             if not np.issubdtype(a.dtype, np.integer):
                 raise ValueError(f"actions must be integers, got dtype {a.dtype}")
             a = a.astype(np.int64)
-        if a.shape != (self.num_envs,):
-            raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")
-        n_done = _vec_step_kernel(*self._pre, a, *self._post)
+        if a.shape != (n,):
+            raise ValueError(f"actions must have shape ({n},), got {a.shape}")
+        fl = np.empty((5, n))
+        bo = np.empty((_B_SUCCESS + 1, n), dtype=np.bool_)
+        it = np.empty((2, n), dtype=np.int64)
+        obs = np.empty((n, 2), dtype=np.float32)
+        start_m = np.empty((n, 2))
+        final_obs = np.empty((n, 2), dtype=np.float32)
+        n_done = _vec_step_kernel(
+            *self._state, a, *self._step_const, fl, bo, it, obs, start_m, final_obs
+        )
         if n_done < 0:
             k = -1 - n_done
             top = self.world.n_actions - 1
             raise ValueError(f"invalid action {int(a[k])} for sub-env {k} (must be in 0..{top})")
-        n = self.num_envs
-        out = self._batch._out
-        term, trunc = out.terminated.copy(), out.truncated.copy()
         info: dict[str, Any] = {}
         if n_done < n:  # as SyncVectorEnv: a key is there when some sub-env has it
-            info["cost"] = self._info_cost.copy()
-            info["constraint_cost"] = self._info_constraint.copy()
-        info["failures_so_far"] = self._batch.failures.copy()
-        info["_failures_so_far"] = np.ones(n, dtype=np.bool_)
-        if n_done == 0:
-            info["_cost"] = np.ones(n, dtype=np.bool_)
-            info["_constraint_cost"] = np.ones(n, dtype=np.bool_)
-            return out.observation.copy(), out.reward.copy(), term, trunc, info
-        done = term | trunc
-        if n_done < n:
-            info["_cost"] = ~done
-            info["_constraint_cost"] = ~done
-        info["start_m"] = self._start_m.copy()
-        info["_start_m"] = done
-        final_obs = np.full(n, None, dtype=object)
-        rows = self._final_obs[done]
-        for j, k in enumerate(np.flatnonzero(done)):
-            final_obs[k] = rows[j]
-        info["final_obs"] = final_obs
-        info["_final_obs"] = done.copy()
-        info["final_info"] = {
-            "cost": self._final_cost.copy(),
-            "_cost": done.copy(),
-            "constraint_cost": self._final_constraint.copy(),
-            "_constraint_cost": done.copy(),
-            "failures_so_far": self._final_failures.copy(),
-            "_failures_so_far": done.copy(),
-            "is_success": self._final_success.copy(),
-            "_is_success": done.copy(),
-        }
-        info["_final_info"] = done.copy()
-        return out.observation.copy(), out.reward.copy(), term, trunc, info
+            info["cost"] = fl[_F_COST]
+            info["_cost"] = bo[_B_COST]
+            info["constraint_cost"] = fl[_F_CONSTRAINT]
+            info["_constraint_cost"] = bo[_B_CONSTRAINT]
+        info["failures_so_far"] = it[_I_FAILURES]
+        info["_failures_so_far"] = bo[_B_ALL]
+        if n_done:
+            d = _B_DONE
+            info["start_m"] = start_m
+            info["_start_m"] = bo[d]
+            objs = np.empty(n, dtype=object)  # None where the sub-env did not finish
+            for k in np.flatnonzero(bo[d]):
+                objs[k] = final_obs[k]
+            info["final_obs"] = objs
+            info["_final_obs"] = bo[d + 1]
+            info["final_info"] = {
+                "cost": fl[_F_FINAL_COST],
+                "_cost": bo[d + 2],
+                "constraint_cost": fl[_F_FINAL_CONSTRAINT],
+                "_constraint_cost": bo[d + 3],
+                "failures_so_far": it[_I_FINAL_FAILURES],
+                "_failures_so_far": bo[d + 4],
+                "is_success": bo[_B_SUCCESS],
+                "_is_success": bo[d + 5],
+            }
+            info["_final_info"] = bo[d + 6]
+        return obs, fl[_F_REWARD], bo[_B_TERM], bo[_B_TRUNC], info
