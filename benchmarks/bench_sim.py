@@ -1,11 +1,14 @@
-"""Simulator speed: batched stepping, a single Gymnasium step, the oracle on 500 starts.
+"""Simulator speed: batched stepping, a single Gymnasium step, the vector env, the oracle.
 
-    python benchmarks/bench_sim.py [--env highrise] [--band mmwave]
+    python benchmarks/bench_sim.py [--env highrise] [--band mmwave] [--quick]
 
 Targets (issue 3, 2-core machine): >= 1,000,000 UAV-steps/s with 1,000 UAVs; a single
-Gymnasium step <= 10 us; the oracle for the 500 evaluation starts <= 1 s. Each figure comes with
-a reference measured in the same process (NumPy stepping, gymnasium's CartPole step, the
-pure-Python exhaustive BFS of the tests), since the machine is noisy.
+Gymnasium step <= 10 us; the oracle for the 500 evaluation starts <= 1 s. The vector env
+(``gym.make_vec``'s vector entry point): >= 10 M steps/s at N = 1024 through ``step(actions)``,
+and >= 50x gymnasium's SyncVectorEnv over single envs at the same N. Each figure comes with a
+reference measured in the same process (NumPy stepping, gymnasium's CartPole step and CartPole
+vector env, SyncVectorEnv, the pure-Python exhaustive BFS of the tests), since the machine is
+noisy. ``--quick`` runs a tenth of the steps (a look in seconds, not a measurement).
 """
 
 from __future__ import annotations
@@ -41,12 +44,55 @@ def numpy_step(world, x0, off, steps, failures, actions):
     return -(cost + world.failure_penalty * d), world.in_goal(pos[:, 0], pos[:, 1])
 
 
+def vector_steps_per_s(vec, actions: np.ndarray) -> float:
+    """Sub-env steps per second of ``vec.step`` over pre-drawn actions (reps, N), after one
+    warm-up step (compilation or cache load) and a seeded reset."""
+    vec.reset(seed=0)
+    vec.step(actions[0])
+    t0 = time.perf_counter()
+    for a in actions:
+        vec.step(a)
+    return actions.size / (time.perf_counter() - t0)
+
+
+def vector_table(world, scale: float) -> None:
+    """The native vector env against SyncVectorEnv over UAVPathEnv (same autoreset mode) and
+    CartPole-v1's own vector env, at N = 1, 64, 1024."""
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from uavtl_cli.sim.env import UAVPathEnv
+    from uavtl_cli.sim.vector_env import UAVPathVectorEnv
+
+    rng = np.random.default_rng(1)
+    print("vector env, steps/s over all sub-envs (random actions pre-drawn):")
+    print("     N |  uavtl vector | SyncVectorEnv (steps) |  ratio | CartPole-v1 vector |  ratio")
+    # steps per N: about a second each for ours and CartPole's; SyncVectorEnv is ~100x slower
+    for n, reps, sync_reps in ((1, 20_000, 5_000), (64, 10_000, 200), (1024, 3_000, 30)):
+        reps, sync_reps = max(int(reps * scale), 2), max(int(sync_reps * scale), 2)
+        acts = rng.integers(0, world.n_actions, (reps, n))
+        ours = vector_steps_per_s(UAVPathVectorEnv(num_envs=n, world=world), acts)
+        sync = SyncVectorEnv(
+            [lambda: UAVPathEnv(world=world) for _ in range(n)],
+            autoreset_mode=AutoresetMode.SAME_STEP,
+        )
+        theirs = vector_steps_per_s(sync, acts[:sync_reps])
+        cart = gym.make_vec("CartPole-v1", num_envs=n, vectorization_mode="vector_entry_point")
+        cart_rate = vector_steps_per_s(cart, acts % 2)
+        print(
+            f"{n:6d} | {ours / 1e6:8.2f} M/s | {theirs / 1e6:9.3f} M/s ({sync_reps:5d}) | "
+            f"{ours / theirs:5.0f}x | {cart_rate / 1e6:14.2f} M/s | {ours / cart_rate:5.2f}x"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", default="highrise")
     ap.add_argument("--band", default="mmwave")
     ap.add_argument("--workdir", default="uavtl-work")
+    ap.add_argument("--quick", action="store_true", help="a tenth of the steps, for a look")
     args = ap.parse_args()
+    scale = 0.1 if args.quick else 1.0
 
     import gymnasium as gym
     from _common import machine, peak_rss_mib
@@ -60,7 +106,7 @@ def main() -> None:
     world = load_world(args.env, args.band, workdir=args.workdir)
     print(f"machine: {machine()}; {args.env}/{args.band}")
 
-    n, reps = 1000, 2000
+    n, reps = 1000, int(2000 * scale)
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 4, (reps, n))
     starts = evaluation_starts(world, n, 1)
@@ -86,7 +132,7 @@ def main() -> None:
 
     env = UAVPathEnv(world=world)
     env.reset(seed=0)
-    k = 200_000
+    k = int(200_000 * scale)
     acts = rng.integers(0, 4, k).tolist()
     t0 = time.perf_counter()
     for a in acts:
@@ -106,6 +152,8 @@ def main() -> None:
         f"single Gymnasium step (incl. resets): {ours:.2f} us "
         f"(CartPole-v1 step {ref:.2f} us, ratio {ours / ref:.2f})"
     )
+
+    vector_table(world, scale)
 
     eval_starts = evaluation_starts(world, 500, 20220501)
     oracle_steps(world, eval_starts[:2])  # compile / load cache
