@@ -32,7 +32,10 @@ PATTERNS: dict[str, re.Pattern[str]] = {
     ),
     "issue number": re.compile(r"\bissues? #?\d+", re.IGNORECASE),
     "spec number": re.compile(r"\bspec(?:ification)?[ -]\d+", re.IGNORECASE),
-    "spec document": re.compile(r"\bspec\.md\b|shared/docs", re.IGNORECASE),
+    "spec document": re.compile(
+        r"\bspec\.md\b|shared/docs|\bspec sections?\b|\bpaper and spec\b|\bthe spec\b",
+        re.IGNORECASE,
+    ),
     "machine path": re.compile(r"(?<![\w.$~-])/(?:work|root|tmp)/(?=[\w.$-])"),
 }
 
@@ -129,6 +132,8 @@ def tracked_text_files() -> list[tuple[str, str]]:
         "cp /tmp/a.txt .",
         "ls /root/x",
         "../shared/docs/spec.md",
+        "the defaults are spec sections 1-5",
+        "paper and spec: one Q_D",
     ],
 )
 def test_offending_lines_catch_planted_text(planted):
@@ -146,6 +151,7 @@ def test_offending_lines_catch_planted_text(planted):
         "an issue tracker",
         "docs/model.md, section 9",
         "https://example.org/work/paper",
+        "env.spec.id == ENV_ID",
     ],
 )
 def test_offending_lines_pass_ordinary_text(clean):
