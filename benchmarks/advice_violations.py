@@ -1,9 +1,9 @@
 """Which training episodes of a transfer run break the failure budget: those where the teacher
 acted, or the rest?
 
-A transfer learner's teacher acts in unknown states (spec 10), so after the first few hundred
-episodes it acts only where the learner has wandered off its usual routes. This reads each
-run's ``metrics/episodes.csv`` (nothing is rolled out) and, from episode ``--after`` on, splits
+A transfer learner's teacher acts in unknown states (docs/model.md, section 10), so after the first
+few hundred episodes it acts only where the learner has wandered off its usual routes. This reads
+each run's ``metrics/episodes.csv`` (nothing is rolled out) and, from episode ``--after`` on, splits
 the episodes into those with a teacher share above zero and the rest, and prints how many of
 each broke the budget (``violation``), with the run's violations before ``--after`` and in all.
 Give scratch runs too: their teacher share is zero throughout, so they show the baseline rate.

@@ -1,11 +1,11 @@
 """How much the sub6 and mmWave failure maps of a city agree, cell by cell and in blocks.
 
 Why: a sub6 teacher's routes avoid the sub6 failure cells, so what they are worth at mmWave
-depends on how the two maps overlap. Spec 8 asks only that the bands differ in >= 15 % of the
-cells; this says whether they differ as two independent maps would (phi near 0), agree (phi >
-0) or are opposed (phi < 0, where avoiding one band's outages leads into the other's). Blocks
-of k x k cells (failure shares, Pearson correlation) show agreement at the scale of a route's
-detour rather than of one cell.
+depends on how the two maps overlap. The validity checks (docs/model.md, section 8) ask only that
+the bands differ in >= 15 % of the cells; this says whether they differ as two independent maps
+would (phi near 0), agree (phi > 0) or are opposed (phi < 0, where avoiding one band's outages leads
+into the other's). Blocks of k x k cells (failure shares, Pearson correlation) show agreement at the
+scale of a route's detour rather than of one cell.
 
     python benchmarks/band_overlap.py --workdir WORKDIR [--env urban dense_urban highrise]
         [--blocks 5 10]

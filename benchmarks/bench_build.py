@@ -3,8 +3,8 @@
     python benchmarks/bench_build.py            # uses (and warms) the Numba cache
     python benchmarks/bench_build.py --cold     # empty Numba cache: measures compilation
 
-Targets (issue 2, 2-core machine): highrise, both bands, J = 5000 in <= 5 s after compilation;
-snarm_2km (200 x 200 cells, 21 links, J = 1000) in <= 6 s; peak RSS <= 1 GiB.
+Targets (docs/performance.md, 2-core machine): highrise, both bands, J = 5000 in <= 5 s after
+compilation; snarm_2km (200 x 200 cells, 21 links, J = 1000) in <= 6 s; peak RSS <= 1 GiB.
 """
 
 from __future__ import annotations

@@ -4,9 +4,9 @@ Numba cache, every city, run, table and the report, optionally interrupted once 
     python benchmarks/bench_reproduce.py [--envs urban,dense_urban,highrise] [--interrupt-after S]
         [--reference alone|pair|both|none]
 
-Target (issue 6): `uavtl reproduce --profile quick` finishes in <= 20 minutes on this 2-core
-machine. The references, run first in the same invocation, are 150-episode robust trainings at
-highrise sub6 (the quick profile's unit of work), so the ratios say how many such runs the whole
+Target (docs/performance.md): `uavtl reproduce --profile quick` finishes in <= 20 minutes on this
+2-core machine. The references, run first in the same invocation, are 150-episode robust trainings
+at highrise sub6 (the quick profile's unit of work), so the ratios say how many such runs the whole
 grid costs on this machine today: one run alone (``--reference alone``; the figure of every
 earlier entry in docs/performance.md) and two side by side with one thread each, as the sweep
 runs its jobs (``--reference pair``). They can disagree: on 2026-12-24 the lone run was faster

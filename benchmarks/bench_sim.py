@@ -2,7 +2,7 @@
 
     python benchmarks/bench_sim.py [--env highrise] [--band mmwave] [--quick]
 
-Targets (issue 3, 2-core machine): >= 1,000,000 UAV-steps/s with 1,000 UAVs; a single
+Targets (docs/performance.md, 2-core machine): >= 1,000,000 UAV-steps/s with 1,000 UAVs; a single
 Gymnasium step <= 10 us; the oracle for the 500 evaluation starts <= 1 s. The vector env
 (``gym.make_vec``'s vector entry point): >= 10 M steps/s at N = 1024 through ``step(actions)``,
 and >= 50x gymnasium's SyncVectorEnv over single envs at the same N. Each figure comes with a

@@ -3,11 +3,11 @@ where the time goes, and peak memory.
 
     python benchmarks/bench_train.py [--env highrise] [--updates 300] [--profile] [--threads 1]
 
-Target (issue 4): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20 minutes on
-this 2-core machine, peak memory <= 2 GiB; "paper-setting" is benchmarks/paper_settings.yaml
-(the paper's Q widths, one Q_D, uncut targets, uniform starts), which the default exceeds. The
-reference is one Adam update of a plain 512-256-128-128 MLP on a batch of 32, in the same
-process.
+Target (docs/performance.md): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20
+minutes on this 2-core machine, peak memory <= 2 GiB; "paper-setting" is
+benchmarks/paper_settings.yaml (the paper's Q widths, one Q_D, uncut targets, uniform starts), which
+the default exceeds. The reference is one Adam update of a plain 512-256-128-128 MLP on a batch of
+32, in the same process.
 """
 
 from __future__ import annotations
@@ -85,8 +85,8 @@ def main() -> None:
         ("robust, paper Q", {"algo": "robust", "robust": {"q_hidden": [64, 64, 32]}, **off}),
         # Q_C's targets uncut (robust.cost_trace_cut, the default 0.5 since 2026-12-23)
         ("robust, uncut", {"algo": "robust", "robust": {"cost_trace_cut": None}, **off}),
-        # issue 4's timing configuration: the paper's Q widths, one Q_D, uncut targets, uniform
-        # starts (benchmarks/paper_settings.yaml), with the policy process like the default
+        # the training-time target's configuration: the paper's Q widths, one Q_D, uncut targets,
+        # uniform starts (benchmarks/paper_settings.yaml), with the policy process like the default
         ("robust, paper", {**paper_settings(), "algo": "robust", "policy_process": True}),
         ("dueling", {"algo": "dueling"}),
     )
@@ -173,7 +173,7 @@ def main() -> None:
 
 
 def paper_settings() -> dict:
-    """The keys of benchmarks/paper_settings.yaml, the configuration issue 4's target times."""
+    """The keys of benchmarks/paper_settings.yaml, the timing target's configuration."""
     import yaml
 
     return yaml.safe_load((Path(__file__).resolve().parent / "paper_settings.yaml").read_text())

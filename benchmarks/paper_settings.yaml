@@ -1,4 +1,4 @@
-# The paper's computation per training step, for issue 4's timing target ("a paper-setting robust
+# The paper's computation per training step, for the training-time target of docs/performance.md ("a paper-setting robust
 # DDQN run at sub6 completes in <= 20 minutes"): the paper's Q widths (64-64-32), one Q_D, Q_C's
 # n-step targets uncut, uniform training starts. The shipped default adds a twin Q_D, twice the
 # Q widths, the trace cut and 30 % long starts, which cost time per step and steps per run

@@ -1,9 +1,9 @@
 """How much of the oracle's success can a policy that sees only its position reach at all?
 
-The oracle (spec 7) plans each start on its own and tracks the failures it has used, so two of
-its flights may cross the same cell and leave it in different directions. A trained agent's
-greedy policy is a function of the position only: one action per place, whatever the start and
-the failures so far. This builds such position-only policies from the map (yardsticks, never
+The oracle (docs/model.md, section 7) plans each start on its own and tracks the failures it has
+used, so two of its flights may cross the same cell and leave it in different directions. A trained
+agent's greedy policy is a function of the position only: one action per place, whatever the start
+and the failures so far. This builds such position-only policies from the map (yardsticks, never
 seen by an agent) and scores them on the standard starts, as the oracle's normalised success
 is scored:
 

@@ -1,6 +1,6 @@
 """Time to threshold from the training episodes, at one-episode resolution, for transfer pairs.
 
-Issue 5's time point (and spec 10) reads the periodic greedy evaluations, every
+The transfer target's time point (docs/results.md) reads the periodic greedy evaluations, every
 ``eval_every`` (100) episodes, so a run that crosses the level between two evaluations is
 counted at the later one, and a pair whose scratch learner crosses at episode 100 can meet the
 fivefold bar only at episode 0. This asks whether the verdicts depend on that grid: it reads

@@ -1,7 +1,7 @@
 """Jumpstart against the weight-noise level sigma: a trained sub6 teacher's weights plus
 N(0, sigma^2) per parameter, evaluated greedily at mmWave on the standard starts.
 
-Why: spec 10 fixes sigma = 0.1 per parameter, while the networks' weights are of order
+Why: the paper sets sigma = 0.1 per parameter, while the networks' weights are of order
 1/sqrt(fan_in) (0.04-0.09 for the 128-512 wide layers); this measures what each sigma leaves of
 the teacher's policy. Also prints each network's weight scale.
 

@@ -1,10 +1,10 @@
 """A sub6 teacher flown at another band before any training, against flying straight there.
 
-Why: issue 5's jumpstart point (normalised success >= 0.5 at the learner's first evaluation)
-is read from the periodic evaluation's first 100 starts, and what the teacher brings is what it
-does better than a policy that knows nothing of the radio. This flies each run's greedy policy
-(RUN@best: its best.pt) and the greedy yardstick (straight at the destination) on the
-scenario's standard starts at ``--band``, with the same oracle, and reports both on all the
+Why: the transfer target's jumpstart point (docs/results.md) (normalised success >= 0.5 at the
+learner's first evaluation) is read from the periodic evaluation's first 100 starts, and what the
+teacher brings is what it does better than a policy that knows nothing of the radio. This flies each
+run's greedy policy (RUN@best: its best.pt) and the greedy yardstick (straight at the destination)
+on the scenario's standard starts at ``--band``, with the same oracle, and reports both on all the
 starts and on the first ``--first`` (the periodic evaluation's subset, ``eval_starts``), with
 95 % Wilson intervals and McNemar's test of the paired successes (teacher against straight).
 

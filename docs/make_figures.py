@@ -3,7 +3,7 @@
     python docs/make_figures.py
 
 - docs/figures/los_share_vs_p1410.png: the geometric LoS share of generated cities beside the
-  ITU-R P.1410 closed form, per environment (spec 2 explains the gap);
+  ITU-R P.1410 closed form, per environment (docs/model.md, section 2, explains the gap);
 - docs/figures/<env>-seed0.png: the maps of each shipped 1 km scenario (uavtl plot-city).
 """
 

@@ -1,5 +1,5 @@
-# uavtl scenario: dense_urban (ITU-R P.1410 parameters from spec 2; schema in docs/scenario-schema.md)
-# Tuned (spec 8): hexagonal grid, ISD 300 m, lattice origin (500, 620), the 13 points at least
+# uavtl scenario: dense_urban (ITU-R P.1410 parameters: docs/model.md, section 2; schema in docs/scenario-schema.md)
+# Tuned for the validity checks (docs/model.md, section 8): hexagonal grid, ISD 300 m, lattice origin (500, 620), the 13 points at least
 # 50 m inside the area; sites at 10 m (below the mean roof height of ~25 m); mmWave 20 dBm per
 # sector, sub6 at the 36 dBm default. The denser grid makes sub6 interference zones between the
 # sites; the low sites and the lower mmWave power make coverage holes where no site is in view.

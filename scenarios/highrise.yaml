@@ -1,5 +1,5 @@
-# uavtl scenario: highrise (ITU-R P.1410 parameters from spec 2; schema in docs/scenario-schema.md)
-# Tuned (spec 8): 19-site hexagonal cluster (two rings), ISD 250 m, centred on the area, sites
+# uavtl scenario: highrise (ITU-R P.1410 parameters: docs/model.md, section 2; schema in docs/scenario-schema.md)
+# Tuned for the validity checks (docs/model.md, section 8): 19-site hexagonal cluster (two rings), ISD 250 m, centred on the area, sites
 # at 35 m; mmWave 18 dBm per sector, sub6 at the 36 dBm default. In a blocked city sub6 only
 # fails where many comparable NLoS links interfere, which needs a dense deployment; the taller
 # masts and lower mmWave power keep the mmWave coverage holes at a quarter of the area.

@@ -1,4 +1,4 @@
-# uavtl scenario: suburban (ITU-R P.1410 parameters from spec 2; schema in docs/scenario-schema.md)
+# uavtl scenario: suburban (ITU-R P.1410 parameters: docs/model.md, section 2; schema in docs/scenario-schema.md)
 name: suburban
 description: "suburban city, 1 km x 1 km, 7-site hexagonal cluster"
 seed: 0

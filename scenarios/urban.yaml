@@ -1,5 +1,5 @@
-# uavtl scenario: urban (ITU-R P.1410 parameters from spec 2; schema in docs/scenario-schema.md)
-# Tuned (spec 8): 7-site hexagonal cluster, ISD 376 m, rotated 22 deg and centred at (635, 417) so
+# uavtl scenario: urban (ITU-R P.1410 parameters: docs/model.md, section 2; schema in docs/scenario-schema.md)
+# Tuned for the validity checks (docs/model.md, section 8): 7-site hexagonal cluster, ISD 376 m, rotated 22 deg and centred at (635, 417) so
 # one site stands just below-left of the goal; sites at 10 m (below the mean roof height of ~19 m);
 # mmWave 19 dBm per sector, sub6 at the 36 dBm default. Low sites cut the line-of-sight
 # interference that made sub6 fail over a third of the area, and the weaker uptilted mmWave

@@ -1,4 +1,4 @@
-"""Test-session setup shared by every test module."""
+"""Setup shared by every test module."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
 @pytest.fixture(scope="module")
 def small_cfg() -> dict:
     """The tiny city of tests/cache_helpers.py, resolved (independent of the shipped urban.yaml,
-    whose deployment is tuned per spec 8)."""
+    whose deployment is tuned for the validity checks of docs/model.md, section 8)."""
     from tests.cache_helpers import SMALL_YAML
     from uavtl_cli.config.scenario import resolve, with_overrides
 

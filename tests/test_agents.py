@@ -464,7 +464,7 @@ def test_straight_share_takes_the_free_space_move_that_often():
 
 
 def test_paper_settings_config_builds_the_papers_networks_and_starts():
-    """benchmarks/paper_settings.yaml, the configuration issue 4's timing target is measured
+    """benchmarks/paper_settings.yaml, the configuration the training-time target is measured
     on, must give the paper's computation per step: Q_C and one Q_D of 64-64-32, Q_C's targets
     uncut, uniform training starts; each of these differs from the shipped default, so a
     changed default cannot silently turn the timed run into the default's."""

@@ -1,4 +1,4 @@
-"""HDF5 city-map cache (spec 5): layout, round trip, reuse, staleness, damage.
+"""HDF5 city-map cache (docs/model.md, section 5): layout, round trip, reuse, staleness, damage.
 
 Atomic writes and real SIGKILL/SIGINT interruptions of ``uavtl build-city`` are in
 test_cache_interrupts.py; the tiny city and the helpers are in cache_helpers.py, its fixtures
@@ -57,7 +57,7 @@ def test_round_trip_identical(map_file, small_city, small_cfg):
 
 
 def test_file_layout_with_raw_h5py(map_file, small_city, small_cfg):
-    """Read the file as a user would (spec 5 is a public contract)."""
+    """Read the file as a user would (docs/model.md, section 5: a public contract)."""
     ny = nx = 20
     n_sites = 1
     before = dt.datetime.now(dt.timezone.utc) - dt.timedelta(minutes=5)

@@ -1,4 +1,5 @@
-"""HDF5 city-map cache (spec 5): atomic writes, and real SIGKILL/SIGINT of ``uavtl build-city``.
+"""HDF5 city-map cache (docs/model.md, section 5): atomic writes, and real SIGKILL/SIGINT of
+``uavtl build-city``.
 
 The SIGKILL/SIGINT tests start a real ``uavtl build-city`` subprocess; whatever happens, the map
 that was already written stays intact and no temporary file is left behind for long.

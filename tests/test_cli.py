@@ -1,4 +1,5 @@
-"""The `uavtl` command line (spec 12): version, help, build-city/plot-city, one-line errors.
+"""The `uavtl` command line (docs/model.md, section 12): version, help, build-city/plot-city,
+one-line errors.
 
 Error behaviour is checked through real subprocesses (`python -m uavtl_cli`), because the
 one-line handling lives in ``UavtlGroup.main``, which calls ``sys.exit``. Cities are tiny

@@ -114,7 +114,7 @@ def test_check_city_exits_1_exactly_when_a_spec_8_check_fails(work):
     cfg = load_scenario(path=work / "tiny.yaml")
     rows = scenario_validity(read_city_map(default_map_path(work, cfg)))
     sub6 = next(r for r in rows if r["band"] == "sub6")
-    # derived from the row's own figures, against spec 8's thresholds
+    # derived from the row's own figures, against the validity thresholds (docs/model.md, section 8)
     assert sub6["failure_share"] < 0.05 and not sub6["checks"]["failures 5-40 %"]
     assert sub6["greedy_success"] > 0.75 * sub6["oracle_success"]
     assert not sub6["checks"]["greedy <= 0.75 oracle"]

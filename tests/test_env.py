@@ -1,4 +1,5 @@
-"""Simulator semantics (spec 6) on small hand-made worlds, and the Gymnasium contract."""
+"""Simulator semantics (docs/model.md, section 6) on small hand-made worlds, and the Gymnasium
+contract."""
 
 from __future__ import annotations
 

@@ -150,7 +150,7 @@ def test_adaptive_sampling_keeps_full_samples_near_threshold():
     snrs = np.array([100.0, 10.0, 1 / -np.log(1 - 0.9), 0.05])  # P_out ~ 0.01, 0.1, 0.9, 1.0
     exact = 1 - np.exp(-NOISE / snrs)
     p, _, used = _run(snrs[:, None], 0, band, _map(samples=5000, adaptive=True))
-    # at the threshold: sampled until the standard error is spec 5's 0.005
+    # at the threshold: sampled until the standard error is 0.005 (docs/model.md, section 5)
     se = np.sqrt(p[2] * (1 - p[2]) / used[2])
     assert se <= 0.0051 and used[2] >= 3000
     assert used[0] < 1000 and used[1] < 1000 and used[3] < 1000  # far away: stopped early

@@ -1,6 +1,6 @@
-"""The learner's config (spec 10): what a transfer learner takes from its teacher's run config,
-what it changes (epsilon start, the dueling fine-tune rate and exploration), and what a
---config file may override (training keys, never the architecture)."""
+"""The learner's config (docs/model.md, section 10): what a transfer learner takes from its
+teacher's run config, what it changes (epsilon start, the dueling fine-tune rate and exploration),
+and what a --config file may override (training keys, never the architecture)."""
 
 from __future__ import annotations
 

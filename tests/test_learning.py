@@ -39,12 +39,12 @@ CONFIG = {
 
 # The robust agent on this map is safe policy iteration from an infeasible start: the
 # distance-seeking policy flies into the block from both strips beside it, and pi* improves
-# one cell per evaluation of Q_D, from the strips' far edges inward (docs/training.md, "The
-# small map's budget, met"). So Q_D must evaluate pi* itself, and quickly: one-step targets
-# (an n-step sum adds the behaviour's own continuation into the block), target copies every 2
-# episodes instead of 25 and a faster Q rate; the policy rate is the project's default. With
-# the shared CONFIG (n = 5, copies every 25 episodes) the agent learnt one strip only and
-# broke the budget in 17-21.5 % of the episodes (seeds 0-2).
+# one cell per evaluation of Q_D, from the strips' far edges inward (docs/experiments/small-map.md).
+# So Q_D must evaluate pi* itself, and quickly: one-step targets (an n-step sum adds the behaviour's
+# own continuation into the block), target copies every 2 episodes instead of 25 and a faster Q
+# rate; the policy rate is the project's default. With the shared CONFIG (n = 5, copies every 25
+# episodes) the agent learnt one strip only and broke the budget in 17-21.5 % of the episodes (seeds
+# 0-2).
 ROBUST_CONFIG = {
     **CONFIG,
     "n_step": 1,
@@ -85,10 +85,10 @@ def test_the_map_is_a_real_test(baselines):
 
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_agents_end_well_above_random_and_beat_greedy(baselines, trained, algo):
-    """Issue 4's bar on a small map: above random by a wide margin, and above the straight
-    path, which solves half the starts (a policy that only learnt the straight route would
-    pass the first bar, not the second). Measured 2026-12-25: robust 0.995, dueling 0.655,
-    greedy 0.50, random 0.08."""
+    """The teacher target's bar (docs/results.md) on a small map: above random by a wide margin, and
+    above the straight path, which solves half the starts (a policy that only learnt the straight
+    route would pass the first bar, not the second). Measured 2026-12-25: robust 0.995, dueling
+    0.655, greedy 0.50, random 0.08."""
     _, base = baselines
     assert trained[algo]["success_rate"] > base["random"]["success_rate"] + 0.4
     assert trained[algo]["success_rate"] > base["greedy"]["success_rate"]

@@ -1,4 +1,5 @@
-"""Known-space memory C (spec 10): exact radius queries, LFU eviction, exact save and restore."""
+"""Known-space memory C (docs/model.md, section 10): exact radius queries, LFU eviction, exact save
+and restore."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ ELEMENT = BANDS["sub6"]["element"]
 
 
 def test_uma_av_published_values():
-    # 2 GHz, h_UT = 100 m, d3D = 505.6 m (issue 2): LoS 93.50 dB, NLoS 107.48 dB.
+    # 2 GHz, h_UT = 100 m, d3D = 505.6 m: LoS 93.50 dB, NLoS 107.48 dB.
     d = np.array([505.6, 505.6])
     pl = uma_av_db(d, 2.0, 100.0, np.array([True, False]))
     assert pl[0] == pytest.approx(93.50, abs=0.01)
@@ -61,7 +61,8 @@ def test_element_pattern_values(theta, phi, expected):
 
 
 def _literal_af_db(theta_deg, phi_deg, arr):
-    """Spec 4's AF written element by element (not separated), as an independent reference."""
+    """The array factor of docs/model.md, section 4, written element by element (not separated), as
+    an independent reference."""
     th, ph, t = np.radians(theta_deg), np.radians(phi_deg), np.radians(arr["tilt_deg"])
     d = arr["spacing_wavelengths"]
     acc = 0j

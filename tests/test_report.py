@@ -298,7 +298,7 @@ def test_claims_follow_the_tables_they_cite(fixture):
             seeds = [p for p in seeds if p["ablation"] == "full"]
             assert len(seeds) == m["n_seeds"]
 
-            def met(p):  # issue 5's bar, a TL run at the level before training meeting it
+            def met(p):  # transfer bar, a TL run at the level before training meeting it
                 tl, sc = p["tl_time_to_threshold"], p["scratch_time_to_threshold"]
                 if tl is None or sc is None:
                     return False

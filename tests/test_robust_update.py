@@ -1,5 +1,5 @@
-"""One robust DDQN update against its definition (spec 9), with the safe policy from
-``scipy.optimize.linprog`` rather than the agent's closed-form solver.
+"""One robust DDQN update against its definition (docs/model.md, section 9), with the safe policy
+from ``scipy.optimize.linprog`` rather than the agent's closed-form solver.
 
 For a fixed minibatch: pi*(.|s') = argmin_pi pi^T Q_C(s') s.t. (pi - pi_B(.|s'))^T Q_D(s') <=
 eps', the online networks choosing; y_c = c + alpha^k (1 - done) pi*(s')^T Q_C^-(s'), y_d

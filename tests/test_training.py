@@ -176,7 +176,8 @@ def test_a_swallowed_sigint_stops_training_before_the_next_episode(tmp_path, wor
 
 def test_long_start_share_draws_that_share_of_long_missions(tmp_path, world):
     """long_start_share = 0.5: about half the training starts are long missions on top of the
-    uniform draw's own; 0 draws exactly the uniform stream of spec 6 (old runs repeat)."""
+    uniform draw's own; 0 draws exactly the uniform stream of docs/model.md, section 6 (old runs
+    repeat)."""
     from uavtl_cli.seeding import rng_for
     from uavtl_cli.sim.world import sample_starts
 

@@ -1,5 +1,6 @@
-"""Transfer by teacher advice (spec 10): weight noise, the advice gate, ablation switches, exact
-resume, the CLI checks, and a small-map transfer that must beat learning from scratch."""
+"""Transfer by teacher advice (docs/model.md, section 10): weight noise, the advice gate, ablation
+switches, exact resume, the CLI checks, and a small-map transfer that must beat learning from
+scratch."""
 
 from __future__ import annotations
 

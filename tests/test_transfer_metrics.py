@@ -1,4 +1,5 @@
-"""Transfer metrics (spec 10) on hand-made run folders, and ``uavtl eval --compare`` end to end."""
+"""Transfer metrics (docs/model.md, section 10) on hand-made run folders, and
+``uavtl eval --compare`` end to end."""
 
 from __future__ import annotations
 

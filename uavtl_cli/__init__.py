@@ -4,7 +4,8 @@ The package is layered along the pipeline: ``config`` (scenarios) -> ``city`` (b
 -> ``radio`` (path loss, antennas, LoS) -> ``maps`` (Monte Carlo outage maps, HDF5 cache) ->
 ``sim`` (constrained MDP) -> ``policies`` (yardsticks, agents) -> ``evaluation`` -> ``cli``.
 Heavy modules (Numba kernels, h5py, matplotlib) are imported lazily so that ``uavtl --help``
-stays fast. Importing the package registers the Gymnasium id ``uavtl/UAVPath-v0`` (spec 12).
+stays fast. Importing the package registers the Gymnasium id ``uavtl/UAVPath-v0``
+(docs/model.md, section 12).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 
 class UavtlError(Exception):
-    """Base class: a failure the user can act on. ``exit_code`` follows spec 12."""
+    """Base class: a failure the user can act on. ``exit_code`` follows
+    docs/model.md, section 12."""
 
     exit_code = 1
 

@@ -1,1 +1,2 @@
-"""Learning agents: the Lyapunov robust DDQN and the Dueling DDQN benchmark (spec 9)."""
+"""Learning agents: the Lyapunov robust DDQN and the Dueling DDQN benchmark
+(docs/model.md, section 9)."""

@@ -1,4 +1,4 @@
-"""Network building blocks shared by the agents (spec 9, paper appendices A-B)."""
+"""Network building blocks shared by the agents (docs/model.md, section 9; paper appendices A-B)."""
 
 from __future__ import annotations
 

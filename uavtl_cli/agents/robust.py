@@ -20,7 +20,7 @@ policy's target copy. Per training step:
 
 These are the paper's formulas. The defaults depart from them in three places
 (docs/training.md has the measurements): ``robust.constraint_discount`` is 1.0, so d's sums
-and Q_T count the failures undiscounted (the paper's eq. 9; spec 9's alpha is null);
+and Q_T count the failures undiscounted (the paper's eq. 9; null gives alpha);
 ``robust.failure_cost`` is 1, so Q_C learns c + lambda d (``observe``); and
 ``robust.cost_trace_cut`` is 0.5, so Q_C's n-step target is cut where the window leaves the
 cost-greedy move (``trace_cut.py``).
@@ -212,7 +212,7 @@ class RobustDDQN(Agent):
 
     def constraint_discount(self) -> float:
         # None (and configs made before the key existed, whose runs were trained that way): d
-        # shares the cost's discount alpha (spec 9). The default 1.0 is the paper's eq. 9.
+        # shares the cost's discount alpha (Chow et al.). The default 1.0 is the paper's eq. 9.
         gamma_d = self.cfg["robust"].get("constraint_discount")
         return self.cfg["discount"] if gamma_d is None else gamma_d
 

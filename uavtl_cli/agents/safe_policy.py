@@ -7,7 +7,7 @@ is a linear program with one inequality over the simplex, so an optimum sits on 
 actions i, j with q_l[i] <= b < q_l[j] that meets the constraint with equality, where
 b = eps' + pi_B^T q_l. Enumerating all singletons and pairs (16 for 4 actions) gives the exact
 optimum. When no action satisfies q_l[a] <= b the program is infeasible and the fallback is the
-one-hot policy on argmin_a q_l (spec 9).
+one-hot policy on argmin_a q_l (docs/model.md, section 9).
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def _solve_rows(
             ok[a] = slack[a] >= -tol
             any_ok = any_ok or ok[a]
         feasible[r] = any_ok
-        if not any_ok:  # spec 9 fallback: argmin_a q_l (first minimum)
+        if not any_ok:  # the fallback of docs/model.md, section 9: argmin_a q_l (first minimum)
             best = 0
             for a in range(1, n_act):
                 if q_l[r, a] < q_l[r, best]:

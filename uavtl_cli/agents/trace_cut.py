@@ -4,11 +4,11 @@ An n-step target sums the costs of the moves the behaviour made after the first 
 values the first move followed by the behaviour's continuation, not by the policy being
 learnt (Sutton and Barto 2018, section 7.3; the uncorrected n-step returns of Rainbow). Where
 the behaviour keeps to an old route, a better first move is valued with the old route after
-it, which is what the small map's analysis found holding a detour back (docs/training.md, "The
-small map's budget, met"). Watkins's Q(lambda) cuts the return at the first move that is not
-the greedy one and bootstraps there; this does the same for Q_C within each stored window: at
-the first place s_{t+k} (1 <= k < N1) where the move made costs more than ``tolerance`` above
-the cheapest by the online Q_C, the target becomes
+it, which is what the small map's analysis found holding a detour back
+(docs/experiments/small-map.md). Watkins's Q(lambda) cuts the return at the first move that is not
+the greedy one and bootstraps there; this does the same for Q_C within each stored window: at the
+first place s_{t+k} (1 <= k < N1) where the move made costs more than ``tolerance`` above the
+cheapest by the online Q_C, the target becomes
 
     y_c = sum_{i<k} alpha^i c_{t+i} + alpha^k Q_C^-(s_{t+k}, argmin_a Q_C(s_{t+k}, a)),
 

@@ -1,4 +1,4 @@
-"""ITU-R P.1410 statistical built-up area (spec 2).
+"""ITU-R P.1410 statistical built-up area (docs/model.md, section 2).
 
 Square footprints of side W = 1000 sqrt(alpha/beta) m on a regular grid of pitch
 P = 1000/sqrt(beta) m, Rayleigh(gamma) heights clipped at a cap. The grid is centred in the area
@@ -79,7 +79,8 @@ def no_fly_mask(
 def p1410_los_probability(
     r_m: np.ndarray, h_tx: float, h_rx: float, alpha: float, beta: float, gamma: float
 ) -> np.ndarray:
-    """ITU-R P.1410 closed-form LoS probability at ground distance ``r_m`` (spec 2), for docs."""
+    """ITU-R P.1410 closed-form LoS probability at ground distance ``r_m``
+    (docs/model.md, section 2), for docs."""
     r = np.atleast_1d(np.asarray(r_m, dtype=float))
     out = np.ones_like(r)
     for i, ri in enumerate(r):

@@ -1,4 +1,5 @@
-"""Base-station sites (spec 3): listed positions, moved out of any footprint they fall in."""
+"""Base-station sites (docs/model.md, section 3): listed positions, moved out of any footprint they
+fall in."""
 
 from __future__ import annotations
 

@@ -141,7 +141,7 @@ def _summary_table(city, status: str, elapsed: float):
     "--check/--no-check",
     default=True,
     show_default=True,
-    help="After a build, report the spec-8 checks (oracle and greedy success).",
+    help="After a build, report the validity checks (oracle and greedy success).",
 )
 def build_city(
     env, scenario_file, seed, samples, cell_size, workdir, bands, out, force, quiet, check

@@ -133,12 +133,12 @@ def eval_command(
     """Evaluate yardsticks and trained runs from the fixed evaluation starts; write the tables.
 
     Every policy of one city and band shares the same starts and the oracle's solution of them,
-    so the normalised success is success / oracle success on the same starts (spec 11). With
-    --run, each run is evaluated on its own city and band, beside the oracle, greedy and random
-    yardsticks of that city and band. With neither --policy nor --run, every run in the work
-    directory is evaluated that way (or, when there are none, the three yardsticks); a run
-    that cannot be loaded yet (no checkpoint) or is damaged is skipped with a warning.
-    --compare TL_RUN SCRATCH_RUN rolls nothing out: it computes the transfer metrics of two
+    so the normalised success is success / oracle success on the same starts
+    (docs/model.md, section 11). With --run, each run is evaluated on its own city and band, beside
+    the oracle, greedy and random yardsticks of that city and band. With neither --policy nor --run,
+    every run in the work directory is evaluated that way (or, when there are none, the three
+    yardsticks); a run that cannot be loaded yet (no checkpoint) or is damaged is skipped with a
+    warning. --compare TL_RUN SCRATCH_RUN rolls nothing out: it computes the transfer metrics of two
     runs from their logs (docs/transfer-metrics.md) and writes compare.json/csv/md/tex.
 
     \b
@@ -338,7 +338,7 @@ def _eval_runs(
 def validity_table(city, results: list[dict]):
     from rich.table import Table
 
-    table = Table(title=f"{city.cfg['name']}: scenario validity (spec 8)")
+    table = Table(title=f"{city.cfg['name']}: scenario validity")
     for col in (
         "band",
         "oracle",
@@ -369,8 +369,8 @@ def validity_table(city, results: list[dict]):
 @city_options
 @map_option
 def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
-    """Check spec 8 on the standard starts: oracle and greedy success, failure share, bands
-    differing. Exit code 1 if a check fails.
+    """Check the scenario's validity on the standard starts: oracle and greedy success, failure
+    share, bands differing. Exit code 1 if a check fails.
 
     \b
     Examples:

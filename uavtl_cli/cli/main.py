@@ -1,4 +1,5 @@
-"""The ``uavtl`` command: a thin layer over the library, with one-line errors (spec 12).
+"""The ``uavtl`` command: a thin layer over the library, with one-line errors
+(docs/model.md, section 12).
 
 Every failure ends as ``error: <message>`` on stderr with exit code 2 (bad usage or input) or 1
 (runtime failure); set ``UAVTL_DEBUG=1`` to see the traceback of an unexpected error.
@@ -83,7 +84,7 @@ def cli() -> None:
     Examples (the pipeline, in order):
       uavtl build-city --env highrise     # city, sites and outage maps (HDF5 cache)
       uavtl plot-city --env highrise      # PNG of buildings, sites and SINR/failure maps
-      uavtl check-city --env highrise     # spec-8 checks: oracle and greedy success
+      uavtl check-city --env highrise     # validity checks: oracle and greedy success
       uavtl eval --policy oracle --policy greedy --env highrise --band sub6
       uavtl plot-paths --env highrise --band mmwave --policy oracle
     """

@@ -1,4 +1,4 @@
-"""``uavtl transfer``: a mmWave learner advised by a sub6 teacher (spec 10)."""
+"""``uavtl transfer``: a mmWave learner advised by a sub6 teacher (docs/model.md, section 10)."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from uavtl_cli.transfer.defaults import (
     type=click.FloatRange(min=0.0),
     default=DEFAULT_TRANSFER["noise_std"],
     show_default=True,
-    help="sigma of the noise added to the teacher's weights (spec 10: 0.1, docs/transfer.md).",
+    help="sigma of the noise added to the teacher's weights (the paper: 0.1; docs/transfer.md).",
 )
 @click.option(
     "--theta",

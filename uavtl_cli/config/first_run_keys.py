@@ -2,7 +2,7 @@
 resolved config as every run since has: a stored config that lacks one of them was edited
 by hand, where a key added since may be missing from an older run (its readers default it).
 Frozen: a key added to a schema later is not listed here. Made with
-``git worktree add /tmp/first aed7660`` and the schemas' dotted paths there."""
+``git worktree add ../first aed7660`` and the schemas' dotted paths there."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The scenario schema: every key a scenario YAML may set, its type, range and default.
 
 One declarative tree serves three jobs: validation (unknown key, wrong type, out-of-range value),
-the resolved defaults (spec sections 1-5), and the schema table in docs/scenario-schema.md
+the resolved defaults (docs/model.md, sections 1-5), and the schema table in docs/scenario-schema.md
 (``python -m uavtl_cli.config.schema`` prints it, and a test keeps the doc in step).
 """
 

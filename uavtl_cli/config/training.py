@@ -1,4 +1,5 @@
-"""Training configuration (spec 9 hyperparameters): schema, defaults, validation.
+"""Training configuration (docs/model.md, section 9, and docs/training.md): schema, defaults,
+validation.
 
 A ``--config FILE.yaml`` sets any subset of these keys; command-line flags override the file.
 Where the paper's value did not work here the default differs and the paper's value is named in
@@ -60,7 +61,7 @@ TRAIN_SCHEMA: Schema = {
         "share of the training episodes that start far from the goal (at least "
         "long_start_min_steps free-space moves away and within N_max), the rest uniform; "
         "evaluation starts are always uniform (null = the algorithm's: 0.3 for robust, 0 for "
-        "dueling, uavtl_cli.training.curriculum; 0 = uniform training starts, spec 6)",
+        "dueling, uavtl_cli.training.curriculum; 0 = uniform training starts)",
         0.0,
         1.0,
         nullable=True,
@@ -202,7 +203,7 @@ TRAIN_SCHEMA: Schema = {
             1.0,
             "lambda: the robust agent's cost is c + lambda d, so failures are priced in the "
             "objective as well as bounded by the constraint (1 = the dueling agent's reward, "
-            "spec 6; 0 = the paper: failures only in the constraint)",
+            "docs/model.md, section 6; 0 = the paper: failures only in the constraint)",
             0.0,
         ),
         "timeout_cost": Field(
@@ -217,7 +218,7 @@ TRAIN_SCHEMA: Schema = {
             "float",
             1.0,
             "discount of the failures d in Q_D, its n-step sums and Q_T: 1.0 counts failures "
-            "as the budget and the paper's constraint do (null = alpha, spec 9)",
+            "as the budget and the paper's constraint do (null = alpha)",
             0.0,
             1.0,
             nullable=True,
@@ -230,7 +231,7 @@ TRAIN_SCHEMA: Schema = {
             True,
             "two Q_D networks; the safe policy, eps' and the Q_D targets use their maximum "
             "(TD3's clipped double Q, for a cost), against the LP's pull toward actions whose "
-            "Q_D is too low (paper and spec: one Q_D, false)",
+            "Q_D is too low (the paper: one Q_D, false)",
         ),
         "policy_warmup_episodes": Field(
             "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0

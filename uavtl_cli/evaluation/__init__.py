@@ -1,1 +1,2 @@
-"""Evaluation protocol (spec 11): fixed starts, batched rollouts, metrics, tables."""
+"""Evaluation protocol (docs/model.md, section 11): fixed starts, batched rollouts, metrics,
+tables."""

@@ -1,6 +1,6 @@
 """Is one learner over the failure budget in fewer training episodes than another, beyond chance?
 
-Why: the safety claims (issue 4: robust against dueling; issue 5: transfer against scratch)
+Why: the safety claims (robust against dueling; transfer against scratch)
 compare counts of a few dozen over-budget episodes in 5000, and a difference of five episodes
 is inside the counts' own spread (a count of 40 varies by about its square root). A verdict
 read off the means alone cannot tell such a difference from a real one.

@@ -27,8 +27,9 @@ def evaluate(world: World, policies: Sequence[Policy], episodes: int, seed: int)
 
 
 def scenario_validity(city, episodes: int | None = None, seed: int | None = None) -> list[dict]:
-    """Spec 8 per band: oracle and greedy success on the standard starts, failure share, and
-    the share of cells where the two bands' failure maps differ."""
+    """The validity checks per band (docs/model.md, section 8): oracle and greedy success on the
+    standard starts, failure share, and the share of cells where the two bands' failure maps
+    differ."""
     from uavtl_cli.policies.yardsticks import GreedyPolicy
     from uavtl_cli.sim.world import world_from_city
 

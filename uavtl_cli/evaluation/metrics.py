@@ -1,4 +1,5 @@
-"""Evaluation rows (spec 11-12): success with a Wilson interval, normalisation by the oracle."""
+"""Evaluation rows (docs/model.md, sections 11-12): success with a Wilson interval, normalisation by
+the oracle."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fixed evaluation starts and batched greedy rollouts of any policy (spec 11)."""
+"""Fixed evaluation starts and batched greedy rollouts of any policy (docs/model.md, section 11)."""
 
 from __future__ import annotations
 

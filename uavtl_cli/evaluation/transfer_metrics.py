@@ -1,4 +1,5 @@
-"""Transfer metrics (Taylor and Stone 2009; spec 10) of a transferred run against a scratch run.
+"""Transfer metrics (Taylor and Stone 2009; docs/model.md, section 11) of a transferred run against
+a scratch run.
 
 Both runs are read from their folders only (no rollouts), so a comparison is cheap and can be
 redone while the runs train. The curves are the periodic greedy evaluations of

@@ -74,7 +74,7 @@ def cell_centres(cfg: dict) -> np.ndarray:
 
 
 def band_attrs(cfg: dict, band_name: str) -> dict:
-    """The HDF5 attributes of ``/bands/<band>`` (spec 5)."""
+    """The HDF5 attributes of ``/bands/<band>`` (docs/model.md, section 5)."""
     band, mp = cfg["bands"][band_name], cfg["map"]
     fad = band["fading"]
 

@@ -1,4 +1,4 @@
-"""HDF5 city-map files (layout: spec 5 and docs/cache-format.md).
+"""HDF5 city-map files (layout: docs/cache-format.md).
 
 Files are written to a temporary file in the target folder and moved into place with
 ``os.replace``, so an interrupted build never leaves a partial file at the final path. Every read

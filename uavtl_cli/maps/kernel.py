@@ -1,4 +1,4 @@
-"""Numba Monte Carlo kernel for per-cell outage probability (spec 5).
+"""Numba Monte Carlo kernel for per-cell outage probability (docs/model.md, section 5).
 
 For each cell and each of J fading samples, every link k (site, sector) gets an independent unit-
 mean fading power h_k, so its received power is S_k = P_k h_k with P_k the mean received power.
@@ -6,10 +6,10 @@ With ``max_sinr`` association the UAV is served by the strongest instantaneous l
 SINR = max_k S_k / (N + sum_k S_k - max_k S_k); with ``min_outage`` each link's own outage
 frequency is counted and the cell keeps the lowest one (Zeng et al.'s public code).
 
-Adaptive sampling (spec 5): after every ``min_samples`` samples, a cell stops when its
-estimate lies further than ``margin + z * SE`` from the failure threshold, or when its standard
-error has reached ``se_target`` (spec 5 asks SE <= 0.005 within 0.05 of the threshold); other
-cells draw all J samples.
+Adaptive sampling (docs/model.md, section 5): after every ``min_samples`` samples, a cell stops when
+its estimate lies further than ``margin + z * SE`` from the failure threshold, or when its standard
+error has reached ``se_target`` (docs/model.md, section 5: SE <= 0.005 within 0.05 of the
+threshold); other cells draw all J samples.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def _should_stop(count, n, threshold, margin, z, se_target):
     p_hat = count / n
     p_tilde = (count + 2.0) / (n + 4.0)  # Agresti-Coull: no zero SE at p_hat = 0 or 1
     se = math.sqrt(p_tilde * (1.0 - p_tilde) / n)
-    # Far from the threshold band, or as precise as spec 5 asks inside it.
+    # Far from the threshold band, or as precise as docs/model.md, section 5, asks inside it.
     return abs(p_hat - threshold) > margin + z * se or se <= se_target
 
 

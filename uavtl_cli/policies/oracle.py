@@ -1,4 +1,5 @@
-"""The full-knowledge oracle (spec 7): exact minimum-step paths under the failure budget.
+"""The full-knowledge oracle (docs/model.md, section 7): exact minimum-step paths under the failure
+budget.
 
 Breadth-first search over (lattice position, failures used <= d_th) with the simulator's moves,
 boundary and no-fly rules and goal test. A state is dropped when the same position was reached

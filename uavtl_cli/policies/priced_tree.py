@@ -7,7 +7,7 @@ iteration over the cells of the map for the discounted sum of the simulator's pe
 plus lambda x failures (the dueling agent's reward with lambda = lambda_d, the robust agent's
 Q_C with lambda = ``robust.failure_cost``), and the argmin action in every cell. What it
 reaches on the standard starts is what a map-blind agent that learnt its own objective exactly
-could reach (docs/training.md, "A position-only policy reaches the oracle"). It reads the map,
+could reach (docs/experiments/position-only-ceiling.md). It reads the map,
 so like the oracle it is a yardstick only, never seen by an agent.
 """
 

@@ -1,4 +1,4 @@
-"""Map-blind yardsticks (spec 7): greedy towards the goal and uniformly random."""
+"""Map-blind yardsticks (docs/model.md, section 7): greedy towards the goal and uniformly random."""
 
 from __future__ import annotations
 

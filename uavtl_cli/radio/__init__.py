@@ -1,1 +1,2 @@
-"""Radio model (spec 4): path loss, antenna patterns, geometric LoS, fading, link budgets."""
+"""Radio model (docs/model.md, section 4): path loss, antenna patterns, geometric LoS, fading, link
+budgets."""

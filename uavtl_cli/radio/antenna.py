@@ -1,4 +1,4 @@
-"""BS antenna gain: 3GPP TR 38.901 element pattern plus the array factor (spec 4).
+"""BS antenna gain: 3GPP TR 38.901 element pattern plus the array factor (docs/model.md, section 4).
 
 Angles in degrees: ``theta`` is the zenith angle (90 = horizon, < 90 looks up), ``phi`` the
 azimuth from the sector boresight. The array factor follows Rebato et al. 2018 / TR 37.840 with

@@ -1,4 +1,5 @@
-"""Exact geometric line of sight: BS-UAV segments against the building boxes (spec 4).
+"""Exact geometric line of sight: BS-UAV segments against the building boxes
+(docs/model.md, section 4).
 
 Each building is the box [x_min, x_max] x [y_min, y_max] x [0, h]. A segment is blocked when it
 passes through the interior of a box (slab test; grazing a face or an edge counts as LoS). To stay

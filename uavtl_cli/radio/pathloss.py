@@ -1,4 +1,4 @@
-"""Path-loss models (spec 4), in dB of loss (positive numbers)."""
+"""Path-loss models (docs/model.md, section 4), in dB of loss (positive numbers)."""
 
 from __future__ import annotations
 

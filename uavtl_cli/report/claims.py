@@ -18,8 +18,8 @@ from uavtl_cli.report.collect import FULL
 from uavtl_cli.report.formats import with_bound
 from uavtl_cli.report.tables import TRANSFER_GROUP_IDS
 
-TIME_RATIO_BAR = 5.0  # issue 5: the transferred learner needs <= 1/5 of scratch's episodes
-ASYMPTOTE_SLACK = 0.02  # issue 5: final transferred success >= scratch final - 0.02
+TIME_RATIO_BAR = 5.0  # transfer target: the learner needs <= 1/5 of scratch's episodes
+ASYMPTOTE_SLACK = 0.02  # transfer target: final transferred success >= scratch final - 0.02
 
 CLAIMS = {
     "robust_success": "robust DDQN beats Dueling DDQN in final success at sub6",
@@ -83,8 +83,8 @@ def _less(a: float | None, b: float | None) -> bool | None:
 
 
 def time_point_met(pair: dict) -> bool | None:
-    """Issue 5's time point for one (transfer, scratch) pair: TL reaches the level in at most
-    1/5 of scratch's episodes. A TL run already at the level before any training meets it
+    """The transfer target's time point for one (transfer, scratch) pair: TL reaches the level in at
+    most 1/5 of scratch's episodes. A TL run already at the level before any training meets it
     whenever scratch is not (docs/transfer-metrics.md): its ratio is then only a lower bound,
     set by the evaluation grid. None when either run never reaches the level."""
     tl, sc = pair.get("tl_time_to_threshold"), pair.get("scratch_time_to_threshold")

@@ -18,8 +18,8 @@ import numpy as np
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.runs import RunDir
 
-# Transfer options that an ablation switches off (spec 10, plus the transfer module's
-# teacher_transitions), in the order of their labels.
+# Transfer options that an ablation switches off (docs/model.md, section 10, plus the transfer
+# module's teacher_transitions), in the order of their labels.
 TRANSFER_OPTIONS = ("weights", "advice", "prefill", "teacher_transitions")
 FULL = "full"  # the ablation label of a transfer run with every option on
 NO_ABLATION = "-"  # teachers and scratch runs

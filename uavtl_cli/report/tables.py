@@ -384,7 +384,7 @@ def ablation_rows(runs: list[RunInfo], notes: list[str]) -> list[dict]:
                 for a, f in group
             ]
             _add_stats(row, f"delta_{m}", diffs)
-        # the safety a variant costs or buys in training (issue 5's over-budget point)
+        # the safety a variant costs or buys in training (the transfer target's over-budget point)
         _add_stats(row, "train_violation", [training_violation(a) for a, _ in group])
         _add_stats(row, "full_train_violation", [training_violation(f) for _, f in group])
         rows.append(row)

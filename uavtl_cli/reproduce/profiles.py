@@ -21,7 +21,8 @@ QUICK_SWEEP_EPISODES = QUICK_EPISODES
 PAPER_ENVS = ("urban", "dense_urban", "highrise")
 ALGOS = ("robust", "dueling")
 
-# Transfer options of every transfer run (spec 10; uavtl_cli.transfer.api.run_transfer).
+# Transfer options of every transfer run (docs/model.md, section 10;
+# uavtl_cli.transfer.api.run_transfer).
 TRANSFER_OPTIONS = {
     **{k: DEFAULT_TRANSFER[k] for k in ("noise_std", "theta_m", "weights", "advice", "prefill")},
     "allow_city_mismatch": False,

@@ -1,1 +1,2 @@
-"""The constrained-MDP simulator (spec 6): world data, batched core, Gymnasium view."""
+"""The constrained-MDP simulator (docs/model.md, section 6): world data, batched core, Gymnasium
+view."""

@@ -1,4 +1,5 @@
-"""Batched stepping of many UAVs at once (spec 6): one Numba loop, O(1) map lookups per UAV.
+"""Batched stepping of many UAVs at once (docs/model.md, section 6): one Numba loop, O(1) map
+lookups per UAV.
 
 Positions are kept as the start plus an integer number of steps along each axis,
 x = x0 + step * i, so a path is exactly a walk on the start's lattice (the oracle searches the

@@ -1,4 +1,4 @@
-"""The Gymnasium view of the simulator (spec 6): one UAV of a batch of size one.
+"""The Gymnasium view of the simulator (docs/model.md, section 6): one UAV of a batch of size one.
 
 ``gymnasium.make("uavtl/UAVPath-v0", env="highrise", band="sub6", seed=0, workdir=...)`` builds
 (or reuses) the city and returns this environment. ``info`` carries ``cost`` (c),

@@ -91,8 +91,8 @@ def world_from_city(city, band: str, failure_budget: int | None = None) -> World
 
 
 def allowed_starts(world: World, xy: np.ndarray) -> np.ndarray:
-    """(n,) bool: which points of ``xy`` (n, 2) may start a mission (spec 6): in the area and
-    not in a failure cell, a no-fly cell or the goal."""
+    """(n,) bool: which points of ``xy`` (n, 2) may start a mission (docs/model.md, section 6): in
+    the area and not in a failure cell, a no-fly cell or the goal."""
     inside = np.all((xy >= 0.0) & (xy <= world.area_m), axis=1)
     ix, iy = world.cell_of(xy[:, 0], xy[:, 1])
     free = ~(world.failure.astype(bool) | world.no_fly.astype(bool))

@@ -1,1 +1,2 @@
-"""Training runs: run folders, checkpoints, the episode loop (spec 9, 11, 12)."""
+"""Training runs: run folders, checkpoints, the episode loop (docs/model.md, sections 9, 11 and
+12)."""

@@ -1,6 +1,6 @@
-"""A run's CSV logs (spec 12): their columns, appending a row, and reading them back on
-resume, where a damaged log or one that misses checkpointed episodes is a one-line error that
-leaves the file as it is."""
+"""A run's CSV logs (docs/model.md, section 12): their columns, appending a row, and reading them
+back on resume, where a damaged log or one that misses checkpointed episodes is a one-line error
+that leaves the file as it is."""
 
 from __future__ import annotations
 

@@ -285,9 +285,10 @@ class Trainer:
         self.agent.begin_episode(obs)
 
     def draw_start(self) -> np.ndarray:
-        """This episode's start: uniform (spec 6); with ``probe_start_share`` > 0 that often a
-        point of the agent's latest failed greedy probes; with ``long_start_share`` > 0 that often
-        (of the rest) a long mission. Runs made before the keys existed draw as they did."""
+        """This episode's start: uniform (docs/model.md, section 6); with ``probe_start_share`` > 0
+        that often a point of the agent's latest failed greedy probes; with ``long_start_share`` > 0
+        that often (of the rest) a long mission. Runs made before the keys existed draw as they
+        did."""
         if self.probe is not None and self.starts_rng.random() < self.cfg["probe_start_share"]:
             start = self.probe.draw(self.starts_rng)
             if start is not None:

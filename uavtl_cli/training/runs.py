@@ -1,4 +1,4 @@
-"""Run folders (spec 12): names, layout, resolved config and metadata."""
+"""Run folders (docs/model.md, section 12): names, layout, resolved config and metadata."""
 
 from __future__ import annotations
 

@@ -1,2 +1,2 @@
-"""Transfer to mmWave by teacher advice (spec 10): the known-space memory, the advised
-learner and weight transfer."""
+"""Transfer to mmWave by teacher advice (docs/model.md, section 10): the known-space memory, the
+advised learner and weight transfer."""

@@ -1,4 +1,5 @@
-"""The advised learner (spec 10, paper section IV): teacher advice in unknown states.
+"""The advised learner (docs/model.md, section 10; paper section IV): teacher advice in unknown
+states.
 
 In a state whose nearest remembered state is farther than Theta, the teacher acts (greedily,
 as it was trained) and the state joins the known-space memory C; in a known state the learner

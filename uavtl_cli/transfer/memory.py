@@ -1,4 +1,5 @@
-"""The known-space memory C of teacher advice (spec 10): which UAV positions the learner knows.
+"""The known-space memory C of teacher advice (docs/model.md, section 10): which UAV positions the
+learner knows.
 
 A position is *known* when its nearest stored state lies within Theta (Euclidean, distance
 <= Theta, decided as ``dx*dx + dy*dy <= Theta*Theta`` in float64, the same arithmetic a brute-force

@@ -1,4 +1,5 @@
-"""Weight transfer (spec 10): the learner starts from the teacher's weights plus N(0, sigma^2).
+"""Weight transfer (docs/model.md, section 10): the learner starts from the teacher's weights plus
+N(0, sigma^2).
 
 The learner has the teacher's architecture, so every network the agent saves (robust: Q_C, Q_D
 and the policy; dueling: Q) is copied parameter by parameter with fresh Gaussian noise, and
@@ -8,7 +9,7 @@ A robust learner's policy network can also start softened: its output layer divi
 temperature T, so pi_hat = softmax(logits / T). The argmax, and with it the greedy policy and
 the jumpstart, is the teacher's; the actions drawn while training spread like a fresh
 learner's, so it explores routes the teacher never flew instead of only the teacher's own
-(docs/transfer.md, "A softened policy"). The distillation sharpens it again as it learns.
+(docs/experiments/policy-temperature.md). The distillation sharpens it again as it learns.
 """
 
 from __future__ import annotations
