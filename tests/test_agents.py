@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import math
 
 import numpy as np
 import pytest
@@ -60,10 +59,9 @@ def test_free_space_cost_closed_form_matches_the_sum():
 
 
 @pytest.mark.parametrize("gamma_d", [None, 1.0])
-@pytest.mark.parametrize("scale", [1.0, 0.3])
-def test_eps_prime_is_the_budget_slack_over_q_t(gamma_d, scale):
+def test_slack_is_the_budget_left_over_q_t(gamma_d):
     world = make_world(max_steps=30, budget=4)
-    agent = _agent(world, budget_scale=scale, constraint_discount=gamma_d)
+    agent = _agent(world, constraint_discount=gamma_d)
     obs = np.array([0.2, 0.7], np.float32)
     agent.begin_episode(obs)
     s0 = torch.as_tensor(obs[None])
@@ -71,13 +69,13 @@ def test_eps_prime_is_the_budget_slack_over_q_t(gamma_d, scale):
         q_d = torch.maximum(agent.q_d(s0), agent.q_d2(s0))  # the twins (the default)
         d0 = float((agent.policy_target.probs(s0) * q_d).sum())
     q_t0 = float(stopping_time_value(0, 30, agent.cfg["discount"] if gamma_d is None else gamma_d))
-    assert agent.episode_eps() == pytest.approx((scale * 4 - d0) / q_t0, rel=1e-6)
+    assert agent.episode_slack() == pytest.approx((4 - d0) / q_t0, rel=1e-6)
 
 
 @pytest.mark.parametrize("end", [1.0, 0.4])
 def test_importance_weight_exponent_anneals_from_start_to_end(end):
     """beta runs linearly from priority_beta_start at episode 0 to priority_beta_end at the last
-    episode; configs without the key (older runs) anneal to 1."""
+    episode."""
     world = make_world()
     cfg = resolve_training(
         {
@@ -94,8 +92,6 @@ def test_importance_weight_exponent_anneals_from_start_to_end(end):
         agent.episode = episode
         seen.append(agent.beta())
     assert seen == pytest.approx([0.4, 0.4 + 0.5 * (end - 0.4), end])
-    del agent.cfg["priority_beta_end"]
-    assert agent.beta() == pytest.approx(1.0)
 
 
 def _fill_replay(agent, world, steps: int, seed: int = 0) -> None:
@@ -114,7 +110,7 @@ def _fill_replay(agent, world, steps: int, seed: int = 0) -> None:
             nxt = o.observation[0].copy()
             agent.replay.add_step(
                 obs, a, o.cost[0], o.constraint_cost[0], o.reward[0], nxt,
-                bool(o.terminated[0]), bool(o.truncated[0]), agent.episode_eps(), episode,
+                bool(o.terminated[0]), bool(o.truncated[0]), agent.episode_slack(), episode,
             )  # fmt: skip
             obs, filled = nxt, filled + 1
         episode += 1
@@ -140,7 +136,8 @@ def test_twin_constraint_is_the_larger_estimate_and_both_twins_learn():
         t0 = torch.as_tensor(s0[None])
         q_max = torch.maximum(agent.q_d(t0), agent.q_d2(t0))
         d0 = float((agent.policy_target.probs(t0) * q_max).sum())
-    assert agent.episode_eps() == pytest.approx((world.failure_budget - d0) / agent.q_t0, rel=1e-6)
+    want = (world.failure_budget - d0) / agent.q_t0
+    assert agent.episode_slack() == pytest.approx(want, rel=1e-6)
 
     _fill_replay(agent, world, 300)
     before = {
@@ -178,8 +175,8 @@ def test_twin_constraint_state_round_trip_continues_exactly():
 
 def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
     """policy_lr_end / q_lr_end: each update runs at the linear interpolation for the run's
-    progress (every parameter group, the twins' included); null, or a config made before the
-    keys existed, keeps the optimiser's rate untouched. The defaults anneal (policy to 1e-6,
+    progress (every parameter group, the twins' included); null keeps the optimiser's rate
+    untouched. The defaults anneal (policy to 1e-6,
     Q to 1e-5)."""
     defaults = resolve_training({"algo": "robust"})["robust"]
     assert (defaults["policy_lr_end"], defaults["q_lr_end"]) == (1e-6, 1e-5)
@@ -196,66 +193,13 @@ def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
         for group in agent.q_opt.param_groups:
             assert group["lr"] == pytest.approx(2e-4 + t * (2e-5 - 2e-4))
 
-    constant = _agent(world, policy_lr=3e-4, policy_lr_end=None)
+    constant = _agent(world, policy_lr=3e-4, policy_lr_end=None, q_lr_end=None)
     constant.cfg["episodes"] = 10
-    del constant.cfg["robust"]["q_lr_end"]  # an older run's config
     _fill_replay(constant, world, 200)
     constant.episode = 7
     constant.learn()
     assert constant.policy_opt.param_groups[0]["lr"] == 3e-4
     assert all(g["lr"] == constant.cfg["robust"]["q_lr"] for g in constant.q_opt.param_groups)
-
-
-def test_cosine_schedule_follows_half_a_cosine_to_the_end_rates():
-    """lr_schedule: cosine: the rate at progress t is end + (start - end)(1 + cos(pi t)) / 2 for
-    both optimisers; the default stays linear and an unknown shape is refused."""
-    assert resolve_training({"algo": "robust"})["robust"]["lr_schedule"] == "linear"
-    world = make_world(budget=2)
-    agent = _agent(
-        world, policy_lr=1e-4, policy_lr_end=1e-7, q_lr=1e-4, q_lr_end=1e-6, lr_schedule="cosine"
-    )
-    agent.cfg["episodes"] = 20
-    _fill_replay(agent, world, 200)
-    for episode, t in ((0, 0.0), (10, 0.5), (18, 0.9), (20, 1.0)):
-        agent.episode = episode
-        agent.learn()
-        half = 0.5 * (1 + math.cos(math.pi * t))
-        assert agent.policy_opt.param_groups[0]["lr"] == pytest.approx(1e-7 + (1e-4 - 1e-7) * half)
-        for group in agent.q_opt.param_groups:
-            assert group["lr"] == pytest.approx(1e-6 + (1e-4 - 1e-6) * half)
-    with pytest.raises(BadInputError):
-        resolve_training({"algo": "robust", "robust": {"lr_schedule": "step"}})
-
-
-def test_cost_bonus_lowers_the_stored_cost_of_seldom_tried_moves_and_anneals_out():
-    """robust.cost_bonus = beta: Q_C learns c + lambda d - beta_t / sqrt(1 + N), N the earlier
-    moves with that action from that lattice cell, beta_t falling linearly from beta at the first
-    episode to 0 at cost_bonus_until x episodes; the behaviour is not boosted."""
-    world = make_world(failure=np.zeros((10, 10), np.uint8))
-    agent = _agent(world, cost_bonus=2.0, cost_bonus_until=0.5, failure_cost=1.0)
-    episodes = agent.cfg["episodes"]
-    stored = []
-    add_step = agent.replay.add_step
-    agent.replay.add_step = lambda *a, **k: (stored.append(a[2]), add_step(*a, **k))[1]
-    obs = np.array([0.34, 0.61], dtype=np.float32)
-    nxt = np.array([0.34, 0.71], np.float32)
-    agent.observe(obs, 2, 0.5, 1.0, -1.5, nxt, False, False)  # N = 0: the full bonus
-    agent.observe(obs, 2, 0.5, 0.0, -0.5, nxt, False, False)  # N = 1
-    agent.observe(obs, 1, 0.5, 0.0, -0.5, nxt, False, False)  # another action: N = 0
-    assert stored == pytest.approx([1.5 - 2.0, 0.5 - 2.0 / np.sqrt(2.0), 0.5 - 2.0])
-    assert agent.visit_counts[3, 6, 2] == 2 and agent.visit_counts[3, 6, 1] == 1
-    assert episodes == 5000
-    agent.episode = 1250  # halfway to the end of the annealing at episode 2500
-    assert agent.cost_bonus_now() == pytest.approx(1.0)
-    agent.episode = 2500
-    agent.observe(obs, 3, 0.5, 0.0, -0.5, nxt, False, False)
-    assert stored[-1] == pytest.approx(0.5)  # annealed out: the true cost again
-    agent.episode = 4000
-    assert agent.cost_bonus_now() == 0.0
-    with pytest.raises(BadInputError):
-        resolve_training({"algo": "robust", "robust": {"cost_bonus": -1.0}})
-    with pytest.raises(BadInputError):
-        resolve_training({"algo": "robust", "robust": {"cost_bonus_until": 0.0}})
 
 
 def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argmax():
@@ -376,93 +320,6 @@ def _lattice_moves_to_goal(world, pos_m):
     return out
 
 
-def test_timeout_cost_needs_the_clock_and_prices_only_a_late_arrival():
-    """robust.timeout_cost = P (time-aware agents only): the prior adds alpha^left P to the
-    moves from which even the shortest path cannot arrive in the ``left`` moves still left, and
-    a flight that stops at N_max short of the goal stores alpha times its free-space cost-to-go
-    plus P on its last move; every other stored cost is c as before."""
-    from uavtl_cli.sim.core import UAVBatch
-
-    with pytest.raises(BadInputError, match="observe_time"):
-        resolve_training({"robust": {"timeout_cost": 5.0}})
-    world = make_world(n=12, cell=10.0, goal=(85.0, 85.0), half=10.0, max_steps=12)
-    cfg = resolve_training(
-        {
-            **SMALL,
-            "algo": "robust",
-            "observe_time": True,
-            "n_step": 1,
-            "learning_starts": 10_000,
-            "robust": {**SMALL["robust"], "timeout_cost": 4.0, "failure_cost": 0.0},
-        }
-    )
-    agent = make_agent(cfg, world, "cpu")
-    rng = np.random.default_rng(1)
-    pos = rng.uniform(0.0, world.area_m, (40, 2))
-    needed = _lattice_moves_to_goal(world, pos)
-    np.testing.assert_array_equal(agent.prior.moves_needed(pos), needed)
-    g = cfg["discount"]
-    lates = []
-    for step in (0, 5, 11):  # 11 moves left after this one, 6, none
-        x = agent.features(pos / world.area_m, step).astype(np.float64)
-        left = world.max_steps - step - 1
-        late = needed > left
-        expected = agent.prior.cost(pos) + late * 4.0 * g**left
-        np.testing.assert_allclose(agent.prior.cost_at(x), expected, rtol=1e-6)
-        lates.append(late.mean())
-    assert 0 < lates[0] < lates[1] < lates[2] < 1  # the later, the more moves cannot make it
-    # a flight that keeps bumping into the corner never arrives: only its last move pays
-    batch = UAVBatch(world, 1)
-    obs = agent.features(batch.reset(np.array([[5.0, 5.0]])), batch.steps)[0]
-    agent.begin_episode(obs)
-    costs = []
-    while not batch.done[0]:
-        o = batch.step(np.array([1]))  # -x into the wall: the step is spent
-        nxt = agent.features(o.observation, batch.steps)[0].copy()
-        agent.observe(
-            obs, 1, o.cost[0], o.constraint_cost[0], o.reward[0], nxt,
-            bool(o.terminated[0]), bool(o.truncated[0]),
-        )  # fmt: skip
-        costs.append(float(o.cost[0]))
-        obs = nxt
-    stored = agent.replay.cost[: agent.replay.size]
-    assert len(stored) == world.max_steps and not batch.reached_goal[0]
-    np.testing.assert_allclose(stored[:-1], costs[:-1], rtol=1e-6)
-    rest = agent.prior.cost(np.array([[5.0, 5.0]])).min()
-    np.testing.assert_allclose(stored[-1], costs[-1] + g * rest + 4.0, rtol=1e-6)
-
-
-def test_straight_share_takes_the_free_space_move_that_often():
-    """robust.straight_share = g: a training move is, with probability g, the move that brings
-    the UAV nearest the goal (what the geometry alone says) and otherwise a draw from pi_hat;
-    g = 0 (the default) draws from pi_hat as before."""
-    world = make_world(failure=np.zeros((10, 10), np.uint8))
-    obs = np.array([0.1, 0.6], dtype=np.float32)  # the goal lies mostly east: the move is +x
-    nearest = int(
-        np.argmin(
-            np.hypot(
-                *(obs * world.area_m + world.step_m * world.moves - np.asarray(world.goal_m)).T
-            )
-        )
-    )
-    draws = {}
-    for share in (0.0, 0.5, 1.0):
-        robust = {**SMALL["robust"], "straight_share": share}
-        agent = make_agent(
-            resolve_training({**SMALL, "algo": "robust", "robust": robust}), world, "cpu"
-        )
-        assert agent.straight_move(obs) == nearest
-        with torch.no_grad():
-            pi = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
-        counts = np.bincount([agent.explore(obs, 0) for _ in range(4000)], minlength=4) / 4000
-        want = share * np.eye(4)[nearest] + (1.0 - share) * pi
-        assert np.abs(counts - want).max() < 0.03, share
-        draws[share] = counts
-    assert draws[1.0][nearest] == 1.0 and draws[0.0][nearest] < 0.9
-    with pytest.raises(BadInputError):
-        resolve_training({"algo": "robust", "robust": {"straight_share": 1.5}})
-
-
 def test_paper_settings_config_builds_the_papers_networks_and_starts():
     """benchmarks/paper_settings.yaml, the configuration the training-time target is measured
     on, must give the paper's computation per step: Q_C and one Q_D of 64-64-32, Q_C's targets
@@ -484,4 +341,4 @@ def test_paper_settings_config_builds_the_papers_networks_and_starts():
     widths = [m.out_features for m in agent.q_c.modules() if isinstance(m, torch.nn.Linear)]
     assert widths[:-1] == [64, 64, 32] and widths[-1] == agent.n_actions
     assert agent.network_names == ("q_c", "q_d", "policy") and not hasattr(agent, "q_d2")
-    assert agent.switches.cost_trace_cut is None
+    assert agent.cost_trace_cut is None

@@ -66,17 +66,4 @@ def test_fitted_policy_heads_for_the_goal_and_matches_its_target():
     assert kl.mean() < 0.02
 
 
-def test_cost_prior_fit_brings_q_c_to_the_free_space_cost_to_go():
-    world = make_world()
-    pos = np.random.default_rng(1).uniform(0.0, world.area_m, (400, 2))
-    # q_c_residual off: Q_C is the network alone, which the fit starts at the prior
-    agent = _robust(world, init_steps=0, q_c_residual=False, q_prior_steps=600)
-    want = agent.prior.cost(pos)
-    with torch.no_grad():
-        got = agent.cost_q(agent.tensor(pos / world.area_m)).double().numpy()
-    err = np.abs(got - want)
-    assert err.mean() < 0.1 * want.std()  # measured: 0.07 of the spread after 600 steps
-    untouched = _robust(world, init_steps=0, q_c_residual=False)
-    with torch.no_grad():
-        raw = untouched.cost_q(untouched.tensor(pos / world.area_m)).double().numpy()
-    assert np.abs(raw - want).mean() > 10 * err.mean()
+

@@ -45,22 +45,20 @@ def test_dueling_learner_fine_tunes_at_a_fifth_of_the_teachers_rate():
 
 def test_robust_learner_keeps_its_teachers_trace_cut_unless_its_config_sets_one():
     """The cut is a training option, not architecture: a learner inherits its teacher's value
-    (an older teacher's config without the key means no cut, as the agent reads it), and a
+    (an older teacher's config without the key means no cut: ``migrate`` fills in null), and a
     --config value wins, so an uncut teacher's learner can be given the current default."""
-    from uavtl_cli.agents.robust_switches import RobustSwitches
+    from uavtl_cli.config.migrate import migrate
 
     robust = resolve_training({"algo": "robust"})
     assert robust["robust"]["cost_trace_cut"] == 0.5  # the default since 2026-12-23
     assert learner_config(robust, {}, True)["robust"]["cost_trace_cut"] == 0.5
     old = copy.deepcopy(robust)
     del old["robust"]["cost_trace_cut"]
-    inherited = learner_config(old, {}, True)
-    assert "cost_trace_cut" not in inherited["robust"]
-    assert RobustSwitches.of(inherited["robust"]).cost_trace_cut is None
-    assert RobustSwitches.of(robust["robust"]).cost_trace_cut == 0.5
+    old = migrate({"scenario": {}, "training": old, "band": "sub6"})["training"]
+    assert learner_config(old, {}, True)["robust"]["cost_trace_cut"] is None
     given = learner_config(old, {}, True, config_data={"robust": {"cost_trace_cut": 0.25}})
     assert given["robust"]["cost_trace_cut"] == 0.25
-    assert "cost_trace_cut" not in old["robust"]  # the teacher's config is not modified
+    assert old["robust"]["cost_trace_cut"] is None  # the teacher's config is not modified
 
 
 def test_dueling_learner_explores_by_boltzmann_draws_unless_its_config_says_otherwise():

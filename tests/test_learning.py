@@ -33,7 +33,7 @@ CONFIG = {
     "learning_starts": 200,
     "checkpoint_every": 150,
     "n_step": 5,
-    "robust": {"q_prior_steps": 400, "policy_warmup_episodes": 20, "q_lr": 3e-4, "policy_lr": 1e-5},
+    "robust": {"q_lr": 3e-4, "policy_lr": 1e-5},
     "dueling": {"epsilon_fraction": 0.5, "lr": 1e-3},
 }
 
@@ -87,8 +87,7 @@ def test_the_map_is_a_real_test(baselines):
 def test_agents_end_well_above_random_and_beat_greedy(baselines, trained, algo):
     """The teacher target's bar (docs/results.md) on a small map: above random by a wide margin, and
     above the straight path, which solves half the starts (a policy that only learnt the straight
-    route would pass the first bar, not the second). Measured 2026-12-25: robust 0.995, dueling
-    0.655, greedy 0.50, random 0.08."""
+    route would pass the first bar, not the second)."""
     _, base = baselines
     assert trained[algo]["success_rate"] > base["random"]["success_rate"] + 0.4
     assert trained[algo]["success_rate"] > base["greedy"]["success_rate"]

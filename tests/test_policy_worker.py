@@ -14,7 +14,6 @@ import torch
 
 from tests.test_training import SMALL as TRAIN_SMALL
 from tests.test_training import _evals, _logs, world  # noqa: F401  (fixture)
-from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.sim.core import UAVBatch
 from uavtl_cli.training.loop import Trainer, load_checkpoint, make_agent
@@ -94,35 +93,6 @@ def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa
     remote.close()
 
 
-def test_experience_model_rows_go_through_the_policy_process_unchanged(world):  # noqa: F811
-    """robust.model_share adds a varying number of rows to each minibatch (as many drawn moves
-    as the model has measured, at most batch_size x share): the child's buffers hold the most
-    there can be, and the updates are those of the in-process run to the last bit."""
-    w, _ = world
-    inline = _filled_agent(w, "off", model_share=0.5)
-    remote = _filled_agent(w, "on", model_share=0.5)
-    rows = []
-    for k in range(40):
-        if k == 0:  # the first batch, which starts the child, without model rows
-            arrivals = [agent.model.arrivals.copy() for agent in (inline, remote)]
-            inline.model.arrivals[:] = remote.model.arrivals[:] = 0
-        pre = inline.draw_batch(train_policy=True)
-        rows.append(len(pre.batch.idx))
-        inline.prefetched = pre
-        remote.prefetched = remote.draw_batch(train_policy=True)
-        if k == 0:
-            inline.model.arrivals, remote.model.arrivals = arrivals
-        assert inline.learn() == remote.learn()
-        assert inline.latest_policy_loss() == remote.latest_policy_loss()
-    # the child's buffers, made for the first batch, hold the fuller ones after it
-    assert rows[0] == 16 and max(rows) == 16 + 8 and remote.policy_worker is not None
-    a, b = inline.state_dict(), remote.state_dict()
-    for key in ExperienceModel.STATE_KEYS:
-        assert torch.equal(a["counters"].pop(key), b["counters"].pop(key))
-    _assert_same_state(a, b)
-    remote.close()
-
-
 def test_cut_cost_targets_leave_the_policy_process_bit_for_bit(world):  # noqa: F811
     """robust.cost_trace_cut changes only the parent's Q_C targets: the updates with the
     policy step in the child are the in-process ones to the last bit."""
@@ -168,37 +138,6 @@ def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(worl
     with torch.no_grad():
         after = inline.policy.probs(inline.tensor(obs[None]))
     assert not torch.equal(inline.act_cache[1], after)
-    agents[1].close()
-
-
-def test_without_acting_ahead_the_action_comes_from_the_stepped_policy(world):  # noqa: F811
-    """robust.act_ahead = false restores the earlier order: nothing is drawn ahead, each action
-    comes from the policy after the previous update's step, and both modes still agree."""
-    w, _ = world
-    # the switch is read when the agent is made; the filling episodes make no updates, so
-    # acting ahead or not changes nothing in them
-    agents = [_filled_agent(w, mode, act_ahead=False) for mode in ("off", "on")]
-    for agent in agents:
-        assert agent.switches.act_ahead is False
-        agent.cfg = {**agent.cfg, "learning_starts": 1}
-    obs = np.array([0.21, 0.37], np.float32)
-    for step in range(40):
-        nxt = np.clip(obs + np.float32(0.01) * (step % 3 - 1), 0.0, 1.0).astype(np.float32)
-        actions = []
-        for agent in agents:
-            agent.settle()
-            with torch.no_grad():
-                expected = agent.policy.probs(agent.tensor(obs[None]))[0].double().numpy()
-            state = agent.rng.bit_generator.state
-            actions.append(agent.explore(obs, step))
-            agent.rng.bit_generator.state = state  # the same draw from the current weights
-            assert actions[-1] == int(agent.rng.choice(4, p=expected / expected.sum()))
-            agent.observe(obs, actions[-1], 0.7, float(step % 2), -1.7, nxt, False, False)
-            assert agent.prefetched is None and agent.act_cache is None
-        assert actions[0] == actions[1]
-        assert agents[0].latest_policy_loss() == agents[1].latest_policy_loss()
-        obs = nxt
-    _assert_same_state(agents[0].state_dict(), agents[1].state_dict())
     agents[1].close()
 
 

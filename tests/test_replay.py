@@ -35,7 +35,7 @@ def _episode(replay, n_steps, terminated, episode=0, cost=1.0):
             [t + 1, 0],
             last and terminated,
             last and not terminated,
-            eps=0.5,
+            slack=0.5,
             episode=episode,
         )
 
@@ -50,7 +50,7 @@ def test_n_step_returns_and_flush_at_termination():
     np.testing.assert_allclose(rb.next_obs[:5, 0], [3, 4, 5, 5, 5])
     np.testing.assert_allclose(rb.discount[:5], [g**3, g**3, g**3, g**2, g])
     np.testing.assert_array_equal(rb.done[:5], [0, 0, 1, 1, 1])  # windows ending at the goal
-    assert (rb.eps[:5] == 0.5).all() and (rb.episode[:5] == 0).all()
+    assert (rb.slack[:5] == 0.5).all() and (rb.episode[:5] == 0).all()
 
 
 def test_truncation_bootstraps():
@@ -63,7 +63,7 @@ def test_truncation_bootstraps():
 
 def test_window_priorities_and_importance_weights():
     rb = NStepPrioritizedReplay(
-        50, 2, n_step=3, discount=0.99, eta=0.9, alpha_p=1.0, eps_priority=0.0
+        50, 2, n_step=3, discount=0.99, eta=0.9, priority_exponent=1.0, priority_offset=0.0
     )
     _episode(rb, 4, terminated=True, episode=0)
     _episode(rb, 4, terminated=True, episode=1)
@@ -112,7 +112,7 @@ def test_compiled_window_refresh_matches_the_numpy_reference():
     """``update_td``'s compiled pass sets every touched leaf to the priority of
     ``window_td`` (episode ends, the ring's wrap) and leaves the others alone."""
     rng = np.random.default_rng(11)
-    rb = NStepPrioritizedReplay(41, 2, n_step=5, discount=0.99, eta=0.9, alpha_p=0.6)
+    rb = NStepPrioritizedReplay(41, 2, n_step=5, discount=0.99, eta=0.9, priority_exponent=0.6)
     for episode in range(40):  # about 180 transitions through 41 slots: wraps several times
         _episode(rb, int(rng.integers(1, 9)), terminated=bool(rng.random() < 0.5), episode=episode)
         idx = rng.choice(rb.size, size=min(rb.size, 7), replace=False)

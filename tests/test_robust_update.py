@@ -61,7 +61,7 @@ def _batch(rng) -> Batch:
         next_obs=rng.random((n, 2)).astype(np.float32),
         done=np.array([0.0, 1.0, 0.0, 0.0, 1.0, 0.0]),  # rows 1 and 4 reached the goal
         discount=0.99 ** np.array([10, 3, 10, 7, 1, 10], dtype=float),
-        eps=np.array([0.0, 0.02, 0.05, 0.1, 0.5, 0.01]),
+        slack=np.array([0.0, 0.02, 0.05, 0.1, 0.5, 0.01]),
         weight=np.array([1.0, 0.5, 0.25, 1.0, 0.8, 0.6]),
         discount_d=np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]),
     )
@@ -97,8 +97,8 @@ def test_one_update_matches_the_definition_with_an_lp_safe_policy():
         pi_b_s = agent.policy_target.probs(s).double().numpy()
         pi_b_s2 = agent.policy_target.probs(s2).double().numpy()
         logp_s = torch.log_softmax(agent.policy(s), 1).double().numpy()
-    pi_next = _safe_policy_by_lp(q_c_s2, q_d_s2, pi_b_s2, b.eps)
-    pi_here = _safe_policy_by_lp(q_c_s, q_d_s, pi_b_s, b.eps)
+    pi_next = _safe_policy_by_lp(q_c_s2, q_d_s2, pi_b_s2, b.slack)
+    pi_here = _safe_policy_by_lp(q_c_s, q_d_s, pi_b_s, b.slack)
     # the LP is not the baseline everywhere: the test can tell pi* from pi_B
     assert np.abs(pi_next - pi_b_s2).max() > 0.1
     rows = np.arange(6)

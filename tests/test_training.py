@@ -19,7 +19,6 @@ import yaml
 
 from tests.cli_helpers import cli_env, run_uavtl
 from tests.worlds import TINY_SCENARIO
-from uavtl_cli.agents.experience_model import ExperienceModel
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.errors import BadInputError
@@ -55,17 +54,17 @@ def world():
     return world_from_city(build_city_map(cfg), "sub6"), cfg
 
 
-def _cfg(algo, observe_time=False, robust=None, top=None):
-    cfg = {**SMALL, "algo": algo, "observe_time": observe_time, **(top or {})}
+def _cfg(algo, robust=None):
+    cfg = {**SMALL, "algo": algo}
     if robust:
         cfg["robust"] = {**SMALL.get("robust", {}), **robust}
     return resolve_training(cfg)
 
 
-def _train(root: Path, world, algo, stop_after=None, observe_time=False, robust=None, top=None):
+def _train(root: Path, world, algo, stop_after=None, robust=None):
     w, scenario = world
     run = RunDir(root)
-    tcfg = _cfg(algo, observe_time, robust, top)
+    tcfg = _cfg(algo, robust)
     if not run.config.exists():
         write_run_files(
             run, {"scenario": scenario, "training": tcfg, "band": "sub6", "env": "tiny"}, "x"
@@ -84,27 +83,21 @@ def _evals(run: Path) -> list[dict]:
 
 
 @pytest.mark.parametrize(
-    ("algo", "observe_time", "robust", "top"),
+    ("algo", "robust"),
     [
-        ("robust", False, None, None),
-        ("dueling", False, None, None),
-        ("robust", True, None, None),
-        ("robust", False, {"count_bonus": 2.0}, None),  # the visit counts are state to resume
-        ("robust", False, {"cost_bonus": 1.0, "cost_bonus_until": 1.0}, None),
-        ("robust", False, None, {"probe_start_share": 0.5, "probe_starts": 8}),  # the pool too
-        ("robust", False, {"model_share": 0.5, "model_steps": 3}, None),  # the model is state
-        ("robust", False, {"cost_trace_cut": 0.0}, None),  # the windows' first steps are state
+        ("robust", None),
+        ("dueling", None),
+        ("robust", {"cost_trace_cut": 0.0}),  # the windows' first steps are state
     ],
 )
-def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, robust, top):
-    kw = {"observe_time": observe_time, "robust": robust, "top": top}
-    full = _train(tmp_path / "full", world, algo, **kw)
+def test_resume_matches_uninterrupted_run(tmp_path, world, algo, robust):
+    full = _train(tmp_path / "full", world, algo, robust=robust)
     # "killed" after 12 episodes: the last checkpoint is at 10, episodes 10-11 are logged twice
     # unless the resume cuts them back
-    cut = _train(tmp_path / "cut", world, algo, 12, **kw)
+    cut = _train(tmp_path / "cut", world, algo, 12, robust=robust)
     assert cut is None
     assert len(_logs(tmp_path / "cut")) == 12
-    resumed = _train(tmp_path / "cut", world, algo, **kw)
+    resumed = _train(tmp_path / "cut", world, algo, robust=robust)
     assert _logs(tmp_path / "cut") == _logs(tmp_path / "full")
     assert [r["episode"] for r in _logs(tmp_path / "full")] == [str(i) for i in range(14)]
     assert _evals(tmp_path / "cut") == _evals(tmp_path / "full")
@@ -113,30 +106,7 @@ def test_resume_matches_uninterrupted_run(tmp_path, world, algo, observe_time, r
     for name, state in a["modules"].items():
         for key, tensor in state.items():
             assert torch.equal(tensor, b["modules"][name][key]), (name, key)
-    counts_a, counts_b = (
-        a["counters"].pop("visit_counts", None),
-        b["counters"].pop("visit_counts", None),
-    )
-    model_a = [a["counters"].pop(k, None) for k in ExperienceModel.STATE_KEYS]
-    model_b = [b["counters"].pop(k, None) for k in ExperienceModel.STATE_KEYS]
     assert a["counters"] == b["counters"]
-    if robust and "model_share" in robust:  # measured on the way, and the same after the resume
-        assert model_a[0].sum() > 0
-        assert all(torch.equal(x, y) for x, y in zip(model_a, model_b, strict=True))
-    else:
-        assert model_a == [None] * 3 and model_b == [None] * 3
-    full_state = load_checkpoint(tmp_path / "full" / "checkpoints" / "latest.pt")
-    cut_state = load_checkpoint(tmp_path / "cut" / "checkpoints" / "latest.pt")
-    if top:  # the pool of failed-probe points is refreshed, checkpointed and resumed
-        assert len(full_state["probe"]["pool"]) > 0
-        assert torch.equal(full_state["probe"]["pool"], cut_state["probe"]["pool"])
-        assert full_state["probe"]["rng"] == cut_state["probe"]["rng"]
-    else:
-        assert "probe" not in full_state
-    if robust and {"count_bonus", "cost_bonus"} & set(robust):  # counted, the same resumed
-        assert counts_a.sum() > 0 and torch.equal(counts_a, counts_b)
-    else:
-        assert counts_a is None and counts_b is None
     assert {**full, "run": None} == {**resumed, "run": None}
     assert _csv(tmp_path / "cut" / "metrics" / "select.csv") == _csv(
         tmp_path / "full" / "metrics" / "select.csv"

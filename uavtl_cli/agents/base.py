@@ -1,8 +1,7 @@
 """What both agents share: seeding, the replay, schedules, acting as a Policy, checkpoint state.
 
-An agent sees observations (normalised positions; with ``observe_time`` also its own clock
-t / N_max, see ``features``), the per-step cost c, constraint cost d and reward, and the step
-index; never the maps. The training loop (``training/loop.py``) drives it
+An agent sees observations (normalised positions), the per-step cost c, constraint cost d and
+reward, and the step index; never the maps. The training loop (``training/loop.py``) drives it
 through ``begin_episode`` / ``explore`` / ``observe`` / ``end_episode``.
 """
 
@@ -31,9 +30,7 @@ class Agent(Policy):
         self.world = world
         self.device = torch.device(device)
         self.n_actions = world.n_actions
-        # configs made before the key existed saw the position only
-        self.observe_time = bool(cfg.get("observe_time", False))
-        self.obs_dim = 3 if self.observe_time else 2
+        self.obs_dim = 2  # the normalised position
         self.rng = rng_for(cfg["seed"], f"agent.{self.algo}")
         self.torch_gen = torch.Generator().manual_seed(int(self.rng.integers(2**62)))
         torch.manual_seed(int(self.rng.integers(2**62)))  # layer initialisation
@@ -44,7 +41,7 @@ class Agent(Policy):
             cfg["n_step"],
             cfg["discount"],
             eta=cfg["priority_eta"],
-            alpha_p=cfg["priority_alpha"],
+            priority_exponent=cfg["priority_alpha"],
             constraint_discount=self.constraint_discount(),
         )
         self.episode = 0  # episodes finished
@@ -56,24 +53,15 @@ class Agent(Policy):
         """The discount of the constraint cost d (the robust agent may count failures)."""
         return self.cfg["discount"]
 
-    def features(self, obs: np.ndarray, steps) -> np.ndarray:
-        """What the networks see: the (n, 2) observations and, with ``observe_time``, the
-        agent's own clock t / N_max (``steps``: an int or (n,) steps taken so far). The clock is
-        the agent's, not the map's: it counts its own moves."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if not self.observe_time:
-            return obs
-        clock = np.broadcast_to(np.asarray(steps, np.float32) / self.world.max_steps, obs.shape[:1])
-        return np.concatenate([obs, clock[:, None]], axis=1)
-
     # -- training interface --------------------------------------------------------------
     def progress(self) -> float:
         return self.episode / max(1, self.cfg["episodes"])
 
     def beta(self) -> float:
-        # runs made before the key existed annealed to 1
-        end = self.cfg.get("priority_beta_end", 1.0)
-        return linear_schedule(self.cfg["priority_beta_start"], end, 1.0, self.progress())
+        cfg = self.cfg
+        return linear_schedule(
+            cfg["priority_beta_start"], cfg["priority_beta_end"], 1.0, self.progress()
+        )
 
     def begin_episode(self, obs: np.ndarray) -> None:  # noqa: B027
         """Called after reset with the start observation."""
@@ -86,11 +74,7 @@ class Agent(Policy):
         self, obs, action, cost, constraint, reward, next_obs, terminated, truncated, store=True
     ) -> dict:
         """Store the step and, when due, learn. Returns training statistics (may be empty).
-        ``store=False``: no transition starts from this step (see the replay's ``add_step``).
-        With ``observe_time`` the time limit is part of the state, so reaching it ends the MDP:
-        no bootstrap from a state with no step left (Pardo et al. 2018)."""
-        if self.observe_time:
-            terminated = terminated or truncated
+        ``store=False``: no transition starts from this step (see the replay's ``add_step``)."""
         self.replay.add_step(
             obs,
             action,
@@ -100,7 +84,7 @@ class Agent(Policy):
             next_obs,
             terminated,
             truncated,
-            self.episode_eps(),
+            self.episode_slack(),
             self.episode,
             store,
         )
@@ -113,8 +97,8 @@ class Agent(Policy):
             return self.learn()
         return {}
 
-    def episode_eps(self) -> float:
-        """The episode's auxiliary constraint eps' (robust agent); 0 otherwise."""
+    def episode_slack(self) -> float:
+        """The episode's Lyapunov slack eps' (robust agent); 0 otherwise."""
         return 0.0
 
     def end_episode(self) -> None:
@@ -136,14 +120,11 @@ class Agent(Policy):
         pass
 
     def act(self, obs: np.ndarray, batch=None) -> np.ndarray:
-        """Greedy actions for a batch of UAVs (its ``steps`` are the clock of ``features``)."""
-        if self.observe_time and batch is None:
-            raise ValueError("a time-aware agent acts on a UAVBatch (it needs the step counts)")
-        steps = batch.steps if batch is not None else 0
-        return self.greedy_actions(self.features(obs, steps))
+        """Greedy actions for a batch of UAVs."""
+        return self.greedy_actions(np.asarray(obs, dtype=np.float32))
 
     def greedy_actions(self, features: np.ndarray) -> np.ndarray:
-        """argmax of ``greedy_scores`` on (n, obs_dim) network inputs (see ``features``)."""
+        """argmax of ``greedy_scores`` on (n, 2) normalised positions."""
         with torch.no_grad():
             return self.greedy_scores(self.tensor(features)).argmax(dim=1).cpu().numpy()
 

@@ -50,10 +50,10 @@ class DuelingDDQN(Agent):
     def explore_temperature(self) -> float:
         """tau of this episode: dueling.explore_temperature annealed linearly to 0 (argmax) over
         dueling.explore_temperature_fraction of the run, by default the epsilon schedule's
-        share (runs made before the keys: tau 0, the epsilon share)."""
+        share."""
         dc = self.cfg["dueling"]
-        tau = dc.get("explore_temperature", 0.0)
-        fraction = dc.get("explore_temperature_fraction")
+        tau = dc["explore_temperature"]
+        fraction = dc["explore_temperature_fraction"]
         if fraction is None:
             fraction = dc["epsilon_fraction"]
         return linear_schedule(tau, 0.0, fraction, self.progress())

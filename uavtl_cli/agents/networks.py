@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import torch
@@ -133,13 +132,6 @@ def linear_schedule(start: float, end: float, fraction: float, progress: float) 
         return end
     t = min(max(progress / fraction, 0.0), 1.0)
     return start + t * (end - start)
-
-
-def cosine_schedule(start: float, end: float, progress: float) -> float:
-    """``start`` -> ``end`` along half a cosine over the run (Loshchilov and Hutter's SGDR without
-    restarts): as fast as linear in the middle, much closer to ``end`` over the last tenth."""
-    t = min(max(progress, 0.0), 1.0)
-    return end + 0.5 * (start - end) * (1.0 + math.cos(math.pi * t))
 
 
 def perturbed_copy(net: nn.Module, std: float, generator: torch.Generator) -> nn.Module:

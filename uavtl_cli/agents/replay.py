@@ -9,7 +9,7 @@ bootstrap; a truncated one does (truncation is a time limit, not an MDP end).
 Priorities: each stored transition keeps its latest |TD error|; its sampling priority is
 eta * max + (1 - eta) * mean of those errors over its n-step window (the stored transitions
 t .. t + N1 - 1 of the same episode), as in the paper's eq. 24 (after R2D2), raised to the
-power ``alpha_p``; importance weights (p_min / p)^beta correct the sampling bias.
+power ``priority_exponent``; importance weights (p_min / p)^beta correct the sampling bias.
 """
 
 from __future__ import annotations
@@ -56,11 +56,11 @@ def _tree_find(tree, size_pow2, mass):
 
 @nb.njit(cache=True)
 def _refresh_windows(
-    td, episode, size, pos, n_step, eta, eps_p, alpha_p, idx, tree, mins, size_pow2
+    td, episode, size, pos, n_step, eta, offset, exponent, idx, tree, mins, size_pow2
 ):
     """Re-prioritise every transition whose n-step window contains one of ``idx``: the
     stored rows j with j <= i < j + N1 for a changed i, each set to (eta max + (1 - eta) mean
-    of |TD| over its window + eps_p) ** alpha_p, the window cut at its episode's end and,
+    of |TD| over its window + offset) ** exponent, the window cut at its episode's end and,
     once the ring is full, at the write position (``window_td`` in one compiled pass)."""
     capacity = td.size
     cand = np.empty(idx.size * n_step, np.int64)
@@ -86,7 +86,7 @@ def _refresh_windows(
             top = max(top, td[w])
             total += td[w]
             count += 1
-        prio[a] = (eta * top + (1.0 - eta) * total / max(count, 1) + eps_p) ** alpha_p
+        prio[a] = (eta * top + (1.0 - eta) * total / max(count, 1) + offset) ** exponent
     _tree_update(tree, mins, size_pow2, touched, prio)
 
 
@@ -147,7 +147,7 @@ class Batch:
     next_obs: np.ndarray
     done: np.ndarray  # 1.0 if the n-step window ended in a terminal state
     discount: np.ndarray  # alpha^k, the bootstrap discount
-    eps: np.ndarray  # the episode's eps' (robust agent)
+    slack: np.ndarray  # the episode's Lyapunov slack eps' (robust agent)
     weight: np.ndarray  # importance-sampling weight
     discount_d: np.ndarray  # the constraint's bootstrap discount alpha_d^k
 
@@ -177,7 +177,7 @@ class NStepPrioritizedReplay:
         "done",
         "discount",
         "discount_d",
-        "eps",
+        "slack",
         "episode",
         "td",
         "step_cost",
@@ -191,15 +191,18 @@ class NStepPrioritizedReplay:
         n_step: int,
         discount: float,
         eta: float = 0.9,
-        alpha_p: float = 0.6,
-        eps_priority: float = 1e-3,
+        priority_exponent: float = 0.6,
+        priority_offset: float = 1e-3,
         constraint_discount: float | None = None,
     ):
-        self.capacity, self.n_step, self.gamma = capacity, n_step, discount
+        self.capacity, self.n_step, self.discount_factor = capacity, n_step, discount
         # The constraint cost d may have its own discount (1.0: failures are counted, as the
         # per-episode budget counts them); by default it shares the cost's.
-        self.gamma_d = discount if constraint_discount is None else constraint_discount
-        self.eta, self.alpha_p, self.eps_priority = eta, alpha_p, eps_priority
+        self.constraint_discount_factor = (
+            discount if constraint_discount is None else constraint_discount
+        )
+        self.eta = eta
+        self.priority_exponent, self.priority_offset = priority_exponent, priority_offset
         self.obs = np.zeros((capacity, obs_dim), np.float32)
         self.next_obs = np.zeros((capacity, obs_dim), np.float32)
         self.action = np.zeros(capacity, np.int64)
@@ -209,12 +212,12 @@ class NStepPrioritizedReplay:
         self.done = np.zeros(capacity)
         self.discount = np.zeros(capacity)
         self.discount_d = np.zeros(capacity)
-        self.eps = np.zeros(capacity)
+        self.slack = np.zeros(capacity)
         self.episode = np.full(capacity, -1, np.int64)
         self.td = np.zeros(capacity)
         # the window's first step alone: its cost and its index in the episode, so that the
         # stored transitions j, j + 1, ... of one episode give the moves inside j's window
-        # (``continuations``); -1: not known (checkpoints made before the fields existed)
+        # (``continuations``)
         self.step_cost = np.zeros(capacity)
         self.step_index = np.full(capacity, -1, np.int64)
         self.episode_steps = 0  # steps of the current episode added so far
@@ -235,7 +238,7 @@ class NStepPrioritizedReplay:
         next_obs,
         terminated,
         truncated,
-        eps: float,
+        slack: float,
         episode: int,
         store: bool = True,
     ) -> None:
@@ -257,35 +260,35 @@ class NStepPrioritizedReplay:
         self.episode_steps += 1
         if terminated or truncated:
             while self.window:
-                self._emit(eps, episode)
+                self._emit(slack, episode)
             self.episode_steps = 0
         elif len(self.window) == self.n_step:
-            self._emit(eps, episode)
+            self._emit(slack, episode)
 
-    def _emit(self, eps: float, episode: int) -> None:
+    def _emit(self, slack: float, episode: int) -> None:
         c = d = r = 0.0
         g = gd = 1.0
         for _, _, ci, di, ri, _, _, _ in self.window:
             c += g * ci
             d += gd * di
             r += g * ri
-            g *= self.gamma
-            gd *= self.gamma_d
+            g *= self.discount_factor
+            gd *= self.constraint_discount_factor
         obs, action = self.window[0][0], self.window[0][1]
         next_obs, terminal = self.window[-1][5], self.window[-1][6]
         first = (self.window[0][2], self.episode_steps - len(self.window))
         if self.window[0][7]:
             self._store(
-                obs, action, c, d, r, next_obs, float(terminal), (g, gd), eps, episode, first
+                obs, action, c, d, r, next_obs, float(terminal), (g, gd), slack, episode, first
             )
         self.window.pop(0)
 
-    def _store(self, obs, action, c, d, r, next_obs, done, discount, eps, episode, first) -> None:
+    def _store(self, obs, action, c, d, r, next_obs, done, discount, slack, episode, first) -> None:
         i = self.pos
         self.obs[i], self.action[i], self.cost[i], self.constraint[i] = obs, action, c, d
         self.reward[i], self.next_obs[i], self.done[i] = r, next_obs, done
         self.discount[i], self.discount_d[i] = discount
-        self.eps[i], self.episode[i], self.td[i] = eps, episode, self.max_td
+        self.slack[i], self.episode[i], self.td[i] = slack, episode, self.max_td
         self.step_cost[i], self.step_index[i] = first
         self.tree.update(np.array([i]), np.array([self._priority(self.max_td)]))
         self.pos = (i + 1) % self.capacity
@@ -293,7 +296,7 @@ class NStepPrioritizedReplay:
 
     # -- sampling and priorities -----------------------------------------------------------
     def _priority(self, td: np.ndarray | float) -> np.ndarray:
-        return (np.asarray(td) + self.eps_priority) ** self.alpha_p
+        return (np.asarray(td) + self.priority_offset) ** self.priority_exponent
 
     def sample(self, batch_size: int, rng: np.random.Generator, beta: float) -> Batch:
         total = self.tree.total
@@ -313,7 +316,7 @@ class NStepPrioritizedReplay:
             self.next_obs[idx],
             self.done[idx],
             self.discount[idx],
-            self.eps[idx],
+            self.slack[idx],
             weight,
             self.discount_d[idx],
         )
@@ -331,8 +334,8 @@ class NStepPrioritizedReplay:
             self.pos,
             self.n_step,
             self.eta,
-            self.eps_priority,
-            self.alpha_p,
+            self.priority_offset,
+            self.priority_exponent,
             np.ascontiguousarray(idx, dtype=np.int64),
             self.tree.tree,
             self.tree.mins,
@@ -363,23 +366,22 @@ class NStepPrioritizedReplay:
         the stored transition that starts there (j + i in the ring, of the same episode and
         the next step index). ``valid`` ends at the first slot that is not such a
         continuation: the window's end (an episode end, where the next slot starts another
-        episode), a step stored without a transition (``store=False``), a slot overwritten
-        since, or a row that is not in the replay (index -1, an experience-model row)."""
+        episode), a step stored without a transition (``store=False``), or a slot overwritten
+        since."""
         idx = np.asarray(idx, np.int64)
         offsets = np.arange(1, self.n_step)
         slots = (idx[:, None] + offsets[None, :]) % self.capacity
-        inside = (idx >= 0)[:, None] & (slots < self.size)
-        here = np.where(idx >= 0, idx, 0)
-        same = (self.episode[slots] == self.episode[here][:, None]) & (
-            self.step_index[slots] == self.step_index[here][:, None] + offsets[None, :]
+        inside = slots < self.size
+        same = (self.episode[slots] == self.episode[idx][:, None]) & (
+            self.step_index[slots] == self.step_index[idx][:, None] + offsets[None, :]
         )
-        known = (self.step_index[here] >= 0)[:, None]
+        known = (self.step_index[idx] >= 0)[:, None]  # -1: a checkpoint made before the field
         valid = np.cumprod(inside & same & known, axis=1).astype(bool)
         return Continuations(
             obs=self.obs[slots],
             action=self.action[slots],
             cost=self.step_cost[slots],
-            first_cost=np.where(idx >= 0, self.step_cost[here], 0.0),
+            first_cost=self.step_cost[idx],
             valid=valid,
         )
 
@@ -399,14 +401,8 @@ class NStepPrioritizedReplay:
     def load_state_dict(self, state: dict) -> None:
         size = int(state["size"])
         for f in self.FIELDS:
-            if f in state:
-                getattr(self, f)[:size] = state[f]
-            elif f == "discount_d":  # checkpoints made before it existed shared one discount
-                getattr(self, f)[:size] = state["discount"]
-            else:  # made before the first step's fields: no window can be looked into
-                getattr(self, f)[:size] = -1 if f == "step_index" else 0.0
-        # made before it was kept: the steps of the episode the window holds
-        self.episode_steps = int(state.get("episode_steps", len(state["window"])))
+            getattr(self, f)[:size] = state[f]
+        self.episode_steps = int(state["episode_steps"])
         self.pos, self.size, self.max_td = int(state["pos"]), size, float(state["max_td"])
         self.tree.tree[:] = state["tree"]
         self.tree.rebuild_mins()

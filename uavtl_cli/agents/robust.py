@@ -18,9 +18,11 @@ policy's target copy. Per training step:
 5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
    infinite where pi* is zero).
 
-These are the paper's formulas. The defaults depart from them in three places
-(docs/training.md has the measurements): ``robust.constraint_discount`` is 1.0, so d's sums
-and Q_T count the failures undiscounted (the paper's eq. 9; null gives alpha);
+The equations are the plain functions of ``robust_update.py``; this class is their executor: it
+draws the batches, runs the networks and, for speed, hands the policy's step to a second
+process (``policy_worker.py``) and acts one step ahead (below). The defaults depart from the
+paper in three places (docs/training.md has the measurements): ``robust.constraint_discount``
+is 1.0, so d's sums and Q_T count the failures undiscounted (the paper's eq. 9);
 ``robust.failure_cost`` is 1, so Q_C learns c + lambda d (``observe``); and
 ``robust.cost_trace_cut`` is 0.5, so Q_C's n-step target is cut where the window leaves the
 cost-greedy move (``trace_cut.py``).
@@ -34,6 +36,11 @@ Target copies: the policy every 5 episodes, Q_C and Q_D every 25 episodes (the p
 periods). The policy starts distance-seeking: it is fitted to pi(a|s) ~ exp(-|q'_a - q_F| / T)
 before training (the paper fits the inverse distance; the temperature makes it a distribution
 that still explores).
+
+Acting ahead: inside an episode the update that a step triggers computes pi_hat(.|s_{t+1})
+before its own policy step, and draws the next update's minibatch at its end, so the policy
+process can overlap this one. Neither happens at an episode's last step, so target copies,
+evaluations and checkpoints (all between episodes) see no batch drawn ahead.
 """
 
 from __future__ import annotations
@@ -46,18 +53,10 @@ import torch
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
-from uavtl_cli.agents.experience_model import (
-    ExperienceModel,
-    check_model_world,
-    lattice_cells,
-    lattice_side,
-)
-from uavtl_cli.agents.exploration import count_boosted, softened
-from uavtl_cli.agents.initial_fits import fit_cost_prior, fit_distance_seeking
+from uavtl_cli.agents.initial_fits import fit_distance_seeking
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
-    cosine_schedule,
     distillation_loss,
     linear_schedule,
 )
@@ -67,11 +66,15 @@ from uavtl_cli.agents.policy_worker import (
     wants_policy_process,
 )
 from uavtl_cli.agents.replay import Batch
-from uavtl_cli.agents.robust_switches import RobustSwitches
-from uavtl_cli.agents.safe_policy import solve_safe_policy, stopping_time_value
+from uavtl_cli.agents.robust_update import (
+    bootstrap_targets,
+    priorities,
+    q_loss,
+    safe_policy,
+    td_error,
+)
+from uavtl_cli.agents.safe_policy import stopping_time_value
 from uavtl_cli.agents.trace_cut import find_cost_cuts
-from uavtl_cli.errors import BadInputError
-from uavtl_cli.policies.yardsticks import greedy_actions
 
 
 @dataclass
@@ -79,8 +82,8 @@ class Prefetch:
     """A drawn minibatch and what the update needs of it first (see ``draw_batch``)."""
 
     batch: Batch
-    both: torch.Tensor  # s, then s'
-    features: torch.Tensor  # the encoded ``both``
+    states: torch.Tensor  # s, then s' (2n rows)
+    features: torch.Tensor  # the encoded ``states``
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
 
 
@@ -90,9 +93,11 @@ class RobustDDQN(Agent):
     optimizer_names = ("q_opt", "policy_opt")
 
     def __init__(self, cfg: dict, world, device: str = "cpu"):
-        self.switches = RobustSwitches.of(cfg["robust"])
         super().__init__(cfg, world, device)
         rc = cfg["robust"]
+        self.twin_constraint = bool(rc["twin_constraint"])
+        self.failure_cost = float(rc["failure_cost"])
+        self.cost_trace_cut = rc["cost_trace_cut"]
         octaves = cfg["position_octaves"]
         self.q_c = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(self.device)
         self.q_d = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(self.device)
@@ -103,34 +108,17 @@ class RobustDDQN(Agent):
         # fused: one compiled Adam kernel per step, about 3x faster than foreach on CPU
         self.q_opt = torch.optim.Adam(q_params, lr=rc["q_lr"], fused=True)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=rc["policy_lr"], fused=True)
-        self.prior = FreeSpacePrior(
-            world, cfg["discount"], self.observe_time, self.switches.timeout_cost
-        )  # Q_C's residual base
+        self.prior = FreeSpacePrior(world, cfg["discount"])  # Q_C's residual base
         self.q_t0 = float(stopping_time_value(0, world.max_steps, self.constraint_discount()))
-        self.eps = 0.0
+        self.slack = 0.0  # eps' of the episode
         self.policy_worker: PolicyWorker | None = None  # started by the first policy update
         self.next_obs: np.ndarray | None = None  # where the UAV acts next, if acting ahead
         self.prefetched: Prefetch | None = None  # the next update's batch, drawn early
         self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
         self.policy_loss = float("nan")  # the latest in-process distillation loss
-        # the agent's own training moves per (lattice cell, action), for robust.count_bonus and
-        # robust.cost_bonus: cells of one move from the area's size and the step, the geometry
-        self.visit_counts: np.ndarray | None = None
-        if self.switches.count_bonus > 0 or self.switches.cost_bonus > 0:
-            side = lattice_side(world)
-            self.visit_counts = np.zeros((side, side, self.n_actions), dtype=np.int64)
-        # robust.model_share: transitions of untried moves from what the agent has seen
-        self.model: ExperienceModel | None = None
-        if self.switches.model_share > 0:
-            check_model_world(world)
-            self.model = ExperienceModel(
-                world, self.switches.failure_cost, self.replay.gamma_d, cfg["discount"]
-            )
         if rc["init_steps"] > 0:
             fit_distance_seeking(self, rc["init_steps"], rc["init_temperature_m"])
-        if rc["q_prior_steps"] > 0:
-            fit_cost_prior(self, rc["q_prior_steps"])
-        if self.switches.twin_constraint:
+        if self.twin_constraint:
             # Made last, so that a run without it draws every other weight as before.
             self.q_d2 = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(
                 self.device
@@ -140,80 +128,25 @@ class RobustDDQN(Agent):
         self.q_c_target = copy.deepcopy(self.q_c)
         self.q_d_target = copy.deepcopy(self.q_d)
         self.policy_target = copy.deepcopy(self.policy)
-        if self.switches.twin_constraint:
+        if self.twin_constraint:
             self.q_d2_target = copy.deepcopy(self.q_d2)
 
-    def cut_cost_targets(self, b: Batch, y_c: torch.Tensor) -> torch.Tensor:
-        """``y_c`` with the rows whose window left the cost-greedy policy cut there
-        (``robust.cost_trace_cut``; uavtl_cli/agents/trace_cut.py)."""
-        gamma = self.cfg["discount"]
-        cut = find_cost_cuts(
-            self.replay.continuations(b.idx),
-            self.cost_values,
-            self.switches.cost_trace_cut,
-            gamma,
-        )
-        if cut.rows.size == 0:
-            return y_c
-        value = self.target_cost_of(cut.obs, cut.action)
-        y_c = y_c.clone()
-        rows = torch.as_tensor(cut.rows, device=self.device)
-        y_c[rows] = self.tensor(cut.cost) + self.tensor(gamma**cut.steps) * value
-        return y_c
-
-    def target_cost_of(self, obs: np.ndarray, action: np.ndarray) -> torch.Tensor:
-        """Q_C^-(s, a) of the target network at observations, for the given moves (the value
-        half of a double-Q bootstrap), without gradients."""
-        with torch.no_grad():
-            q = self.cost_q(self.tensor(obs), target=True)
-        return q.gather(1, torch.as_tensor(action, device=self.device)[:, None])[:, 0]
-
-    def cost_values(self, obs: np.ndarray) -> torch.Tensor:
-        """Q_C(s, .) of the online network at observations, without gradients."""
-        with torch.no_grad():
-            return self.cost_q(self.tensor(obs))
-
-    def cost_greedy_moves(self, obs: np.ndarray) -> np.ndarray:
-        """argmin_a Q_C(s, a) at normalised positions: how the experience model's rollouts go
-        on after their first move."""
-        return self.cost_values(obs).argmin(1).cpu().numpy()
-
-    def model_rows(self) -> int:
-        """The most experience-model rows a minibatch carries (fewer where the model has
-        not measured enough of the drawn moves)."""
-        if self.model is None:
-            return 0
-        return round(self.switches.model_share * self.cfg["batch_size"])
-
-    def cost_bonus_now(self) -> float:
-        """beta of this episode: robust.cost_bonus annealed linearly to 0 at the episode
-        robust.cost_bonus_until x episodes. The bonus is part of each stored n-step cost, so
-        Q_C learns the true cost again once the replay holds only moves made after that."""
-        until = self.cfg["robust"]["cost_bonus_until"]
-        return linear_schedule(self.switches.cost_bonus, 0.0, until, self.progress())
-
-    def visit_cell(self, obs: np.ndarray) -> tuple[int, int]:
-        """The lattice cell (one move wide) of an observation, for the visit counts."""
-        ix, iy = lattice_cells(
-            np.asarray(obs[:2], np.float64)[None] * self.world.area_m, self.world
-        )
-        return int(ix[0]), int(iy[0])
-
+    # -- the networks as the equations see them -------------------------------------------
     def constraint_q(self, features: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Q_D(s, .) as the constraint sees it: one network, or the larger of the twins (an
         LP that minimises cost under a Q_D bound favours the actions whose Q_D is too low;
         two estimates err low at the same action less often)."""
         q_d = self.q_d_target if target else self.q_d
         q = q_d.head(features)
-        if self.switches.twin_constraint:
+        if self.twin_constraint:
             q_d2 = self.q_d2_target if target else self.q_d2
             q = torch.maximum(q, q_d2.head(features))
         return q
 
     def constraint_discount(self) -> float:
-        # None (and configs made before the key existed, whose runs were trained that way): d
-        # shares the cost's discount alpha (Chow et al.). The default 1.0 is the paper's eq. 9.
-        gamma_d = self.cfg["robust"].get("constraint_discount")
+        """alpha_d of the failures: ``robust.constraint_discount``, or the cost's alpha where
+        it is null."""
+        gamma_d = self.cfg["robust"]["constraint_discount"]
         return self.cfg["discount"] if gamma_d is None else gamma_d
 
     def cost_prior(self, obs: torch.Tensor) -> torch.Tensor | float:
@@ -233,9 +166,36 @@ class RobustDDQN(Agent):
         q = net(obs) if features is None else net.head(features)
         return q + (self.cost_prior(obs) if prior is None else prior)
 
+    def cost_values(self, obs: np.ndarray) -> torch.Tensor:
+        """Q_C(s, .) of the online network at observations, without gradients."""
+        with torch.no_grad():
+            return self.cost_q(self.tensor(obs))
+
+    def target_cost_of(self, obs: np.ndarray, action: np.ndarray) -> torch.Tensor:
+        """Q_C^-(s, a) of the target network at observations, for the given moves (the value
+        half of a double-Q bootstrap), without gradients."""
+        with torch.no_grad():
+            q = self.cost_q(self.tensor(obs), target=True)
+        return q.gather(1, torch.as_tensor(action, device=self.device)[:, None])[:, 0]
+
+    def cut_cost_targets(self, b: Batch, y_c: torch.Tensor) -> torch.Tensor:
+        """``y_c`` with the rows whose window left the cost-greedy policy cut there
+        (``robust.cost_trace_cut``; uavtl_cli/agents/trace_cut.py)."""
+        gamma = self.cfg["discount"]
+        cut = find_cost_cuts(
+            self.replay.continuations(b.idx), self.cost_values, self.cost_trace_cut, gamma
+        )
+        if cut.rows.size == 0:
+            return y_c
+        value = self.target_cost_of(cut.obs, cut.action)
+        y_c = y_c.clone()
+        rows = torch.as_tensor(cut.rows, device=self.device)
+        y_c[rows] = self.tensor(cut.cost) + self.tensor(gamma**cut.steps) * value
+        return y_c
+
     # -- acting --------------------------------------------------------------------------
     def begin_episode(self, obs: np.ndarray) -> None:
-        self.eps = float(self.start_eps(self.baseline_failures(self.tensor(obs[None])))[0])
+        self.slack = float(self.start_slack(self.baseline_failures(self.tensor(obs[None])))[0])
 
     def baseline_failures(self, s0: torch.Tensor) -> torch.Tensor:
         """pi_B(.|s0)^T Q_D(s0, .) per start (float64): the failures the constraint expects of
@@ -244,15 +204,13 @@ class RobustDDQN(Agent):
             q_d = self.constraint_q(self.q_d.encode(s0))
             return (self.policy_target.probs(s0) * q_d).sum(1).double()
 
-    def start_eps(self, d0: torch.Tensor, budget_scale: float | None = None) -> torch.Tensor:
-        """eps' = (budget - d0) / Q_T(0) per start. The CMDP bounds the expected failures; a
-        margin (budget_scale < 1, the config's unless given) makes the hard per-episode budget
-        hold in most episodes, not only on average."""
-        scale = self.cfg["robust"]["budget_scale"] if budget_scale is None else budget_scale
-        return (scale * self.world.failure_budget - d0) / self.q_t0
+    def start_slack(self, d0: torch.Tensor) -> torch.Tensor:
+        """eps' = (d_th - pi_B(.|s0)^T Q_D(s0, .)) / Q_T(0) per start (``d0`` is the second
+        term): the slack the Lyapunov constraint leaves the episode."""
+        return (self.world.failure_budget - d0) / self.q_t0
 
-    def episode_eps(self) -> float:
-        return self.eps
+    def episode_slack(self) -> float:
+        return self.slack
 
     def explore(self, obs: np.ndarray, step: int) -> int:
         probs = self.cached_probs(obs)
@@ -260,32 +218,8 @@ class RobustDDQN(Agent):
             self.settle()  # the policy process's step must be done before its weights are read
             with torch.no_grad():
                 probs = self.policy.probs(self.tensor(obs[None]))
-        # after pi_hat is read (the act-ahead reply is consumed either way, so the exchange with
-        # the policy process stays in order)
-        share = self.switches.straight_share
-        if share > 0.0 and self.rng.random() < share:
-            return self.straight_move(obs)
         p = probs[0].cpu().numpy().astype(np.float64)
-        temperature = self.explore_temperature()
-        if temperature != 1.0:
-            p = softened(p, temperature)
-        if self.switches.count_bonus > 0:
-            ix, iy = self.visit_cell(obs)
-            p = count_boosted(p, self.visit_counts[ix, iy], self.switches.count_bonus)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
-
-    def straight_move(self, obs: np.ndarray) -> int:
-        """The move that brings the UAV nearest the goal, ignoring the radio: what the geometry
-        alone says (the greedy yardstick's move), so it needs no map."""
-        pos = np.asarray(obs[:2], np.float64)[None] * self.world.area_m
-        return int(greedy_actions(pos, self.world)[0])
-
-    def explore_temperature(self) -> float:
-        """T_e of this episode: 1 (draw from pi_hat) before robust.explore_temperature_from,
-        so the exploration can start only once distillation has made pi_hat sharp."""
-        if self.episode < self.switches.explore_temperature_from:
-            return 1.0
-        return self.switches.explore_temperature
 
     def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:
         """pi_hat(.|obs) as the latest update computed it ahead, before its policy step (so
@@ -302,23 +236,9 @@ class RobustDDQN(Agent):
     ):
         # the update this step triggers acts ahead at next_obs and draws the next batch early,
         # unless the episode ends here (target copies, evaluations and checkpoints come first)
-        # or the config keeps the earlier order
-        ahead = self.switches.act_ahead and not (terminated or truncated)
+        ahead = not (terminated or truncated)
         self.next_obs = np.array(next_obs, np.float32) if ahead else None
-        if self.model is not None:  # every training move, the teacher's advice too
-            self.model.record(obs, action, constraint, next_obs)
-        # Q_C prices the failures too (lambda)
-        cost = cost + self.switches.failure_cost * constraint
-        if self.visit_counts is not None:  # every training move, the teacher's advice too
-            ix, iy = self.visit_cell(obs)
-            # optimism that the targets carry back along the routes
-            if self.switches.cost_bonus > 0:
-                cost = cost - self.cost_bonus_now() / np.sqrt(
-                    1.0 + self.visit_counts[ix, iy, int(action)]
-                )
-            self.visit_counts[ix, iy, int(action)] += 1
-        if self.switches.timeout_cost > 0 and truncated and not terminated:
-            cost = cost + self.prior.timeout_terminal_cost(next_obs)  # not arriving has a price
+        cost = cost + self.failure_cost * constraint  # Q_C prices the failures too (lambda)
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
         )
@@ -333,52 +253,41 @@ class RobustDDQN(Agent):
         return self.policy(obs)
 
     # -- learning ------------------------------------------------------------------------
-    def draw_batch(self, train_policy: bool) -> Prefetch:
+    def draw_batch(self) -> Prefetch:
         """A prioritised minibatch, encoded once for every network (s, then s'), and pi_B on
         it: computed here, or started in the policy process."""
         b = self.replay.sample(self.cfg["batch_size"], self.rng, self.beta())
-        if self.model is not None:
-            b = self.model.augment(
-                b,
-                self.model_rows(),
-                self.replay,
-                self.rng,
-                self.switches.model_steps,
-                self.cost_greedy_moves,
-            )
-        both = self.tensor(np.concatenate([b.obs, b.next_obs]))
+        states = self.tensor(np.concatenate([b.obs, b.next_obs]))
         with torch.no_grad():
-            feat = self.q_c.encode(both)
-            worker = self._policy_worker(feat) if train_policy else None
+            feat = self.q_c.encode(states)
+            worker = self._policy_worker(feat)
             if worker is not None:  # pi_B and the policy's forward run in the other process
                 worker.begin(feat, len(b.idx))
                 pi_b = None
             else:
                 pi_b = self.policy_target.head_probs(feat).double()  # at s and s'
-        return Prefetch(b, both, feat, pi_b)
+        return Prefetch(b, states, feat, pi_b)
 
     def learn(self) -> dict:
-        train_policy = self.episode >= self.cfg["robust"]["policy_warmup_episodes"]
         pre, self.prefetched = self.prefetched, None
         if pre is None:
-            pre = self.draw_batch(train_policy)
-        b, both, feat, pi_b = pre.batch, pre.both, pre.features, pre.baseline
+            pre = self.draw_batch()
+        b, states, feat, pi_b = pre.batch, pre.states, pre.features, pre.baseline
         worker = self.policy_worker if pi_b is None else None
         n = len(b.idx)
         act = torch.as_tensor(b.action, device=self.device)
-        eps = self.tensor(b.eps).double()
-        keep = self.tensor(b.discount * (1.0 - b.done))
-        keep_d = self.tensor(b.discount_d * (1.0 - b.done))
-        f_obs, f_nxt = feat[:n], feat[n:]
+        slack = self.tensor(b.slack).double()
+        keep_cost = self.tensor(b.discount * (1.0 - b.done))
+        keep_constraint = self.tensor(b.discount_d * (1.0 - b.done))
+        f_obs, f_next = feat[:n], feat[n:]
         with torch.no_grad():
-            prior = self.cost_prior(both)  # free-space part of Q_C, shared by every Q_C call
+            prior = self.cost_prior(states)  # free-space part of Q_C, shared by every Q_C call
             prior_next = prior[n:] if torch.is_tensor(prior) else 0
         # The online networks at s (trained) and s' (choosing pi*(.|s')) in one forward pass.
-        q_c_both = self.cost_q(both, prior=prior, features=feat)
+        q_c_both = self.cost_q(states, prior=prior, features=feat)
         q_d_both = self.q_d.head(feat)
-        q_c_all, q_d_all = q_c_both[:n], q_d_both[:n]
-        if self.switches.twin_constraint:
-            q_d2_all = self.q_d2.head(f_obs)
+        if self.twin_constraint:
+            q_d2_obs = self.q_d2.head(f_obs)
             with torch.no_grad():
                 q_d_lp = torch.maximum(q_d_both, self.q_d2.head(feat))
         else:
@@ -386,62 +295,64 @@ class RobustDDQN(Agent):
         with torch.no_grad():
             if worker is not None:
                 pi_b = worker.baseline_probs().double()
-            # One batched solve gives both safe policies (the solver works row by row): pi*(.|s)
-            # from the pre-update Q values is the distillation target, pi*(.|s') the bootstrap
-            # policy (the online networks choose, the targets evaluate, as in double Q-learning).
-            pi_star, _ = solve_safe_policy(
-                q_c_both.detach().double(),
-                q_d_lp.detach().double(),
-                pi_b,
-                torch.cat([eps, eps]),
+            # One batched solve gives both safe policies: pi*(.|s) from the pre-update Q values
+            # is the distillation target, pi*(.|s') the bootstrap policy.
+            pi_star = safe_policy(
+                q_c_both.detach(), q_d_lp.detach(), pi_b, torch.cat([slack, slack])
             )
             target_pi, pi_next = pi_star[:n], pi_star[n:].float()
-            q_c_next_target = self.cost_q(both[n:], target=True, prior=prior_next, features=f_nxt)
-            q_d_next_target = self.constraint_q(f_nxt, target=True)
-            y_c = self.tensor(b.cost) + keep * (pi_next * q_c_next_target).sum(1)
-            if self.switches.cost_trace_cut is not None:
+            q_c_next_target = self.cost_q(
+                states[n:], target=True, prior=prior_next, features=f_next
+            )
+            y_c, y_d = bootstrap_targets(
+                self.tensor(b.cost),
+                self.tensor(b.constraint),
+                keep_cost,
+                keep_constraint,
+                pi_next,
+                q_c_next_target,
+                self.constraint_q(f_next, target=True),
+            )
+            if self.cost_trace_cut is not None:
                 y_c = self.cut_cost_targets(b, y_c)
-            y_d = self.tensor(b.constraint) + keep_d * (pi_next * q_d_next_target).sum(1)
-        delta_c = y_c - q_c_all.gather(1, act[:, None])[:, 0]
-        delta_d = y_d - q_d_all.gather(1, act[:, None])[:, 0]
-        sq_d, td_d = delta_d**2, delta_d.abs()
-        if self.switches.twin_constraint:
-            delta_d2 = y_d - q_d2_all.gather(1, act[:, None])[:, 0]
-            sq_d, td_d = sq_d + delta_d2**2, 0.5 * (td_d + delta_d2.abs())
-        q_loss = (self.tensor(b.weight) * (delta_c**2 + sq_d)).mean()
-        # The next action's distribution comes from the weights before this policy step, so
-        # that the policy process can hand it over and step while this process goes on.
-        act_obs = (
-            self.tensor(self.next_obs[None]) if train_policy and self.next_obs is not None else None
-        )
-        if train_policy:
-            self._anneal_lr(self.policy_opt, "policy_lr")
-        if worker is not None:
-            # the policy's step runs in the other process while this one updates the Q networks
-            worker.finish(target_pi.float(), self.policy_opt.param_groups[0]["lr"], act_obs)
-            if act_obs is not None:
-                self.act_cache = (self.next_obs, None)  # the worker holds the probabilities
-        elif train_policy:
-            if act_obs is not None:
-                with torch.no_grad():
-                    self.act_cache = (self.next_obs, self.policy.probs(act_obs))
-            policy_loss = distillation_loss(target_pi.float(), self.policy.head_log_probs(f_obs))
-            self.policy_opt.zero_grad()
-            policy_loss.backward()
-            self.policy_opt.step()
-            self.policy_loss = policy_loss.item()
+        delta_c = td_error(y_c, q_c_both[:n], act)
+        deltas_d = (td_error(y_d, q_d_both[:n], act),)
+        if self.twin_constraint:
+            deltas_d += (td_error(y_d, q_d2_obs, act),)
+        loss = q_loss(self.tensor(b.weight), delta_c, deltas_d)
+        self._step_policy(target_pi, f_obs, worker)
         self._anneal_lr(self.q_opt, "q_lr")
         self.q_opt.zero_grad()
-        q_loss.backward()
+        loss.backward()
         self.q_opt.step()
-        td = (delta_c.abs() + td_d).detach().cpu().numpy()
-        replayed = b.idx >= 0  # the model's rows (index -1) set no priority
-        self.replay.update_td(b.idx[replayed], td[replayed])
+        self.replay.update_td(b.idx, priorities(delta_c, deltas_d).cpu().numpy())
         if self.next_obs is not None and self.cfg["train_every"] == 1:
             # the episode goes on and the next step learns: draw its batch now (the policy
             # process starts on it as soon as this step is done)
-            self.prefetched = self.draw_batch(train_policy)
-        return {"q_loss": q_loss.item()}
+            self.prefetched = self.draw_batch()
+        return {"q_loss": loss.item()}
+
+    def _step_policy(
+        self, target_pi: torch.Tensor, f_obs: torch.Tensor, worker: PolicyWorker | None
+    ) -> None:
+        """Distil pi*(.|s) into pi_hat (here, or in the policy process). The next action's
+        distribution comes from the weights before this step, so that the policy process can
+        hand it over and step while this process goes on."""
+        act_obs = self.tensor(self.next_obs[None]) if self.next_obs is not None else None
+        self._anneal_lr(self.policy_opt, "policy_lr")
+        if worker is not None:
+            worker.finish(target_pi.float(), self.policy_opt.param_groups[0]["lr"], act_obs)
+            if act_obs is not None:
+                self.act_cache = (self.next_obs, None)  # the worker holds the probabilities
+            return
+        if act_obs is not None:
+            with torch.no_grad():
+                self.act_cache = (self.next_obs, self.policy.probs(act_obs))
+        policy_loss = distillation_loss(target_pi.float(), self.policy.head_log_probs(f_obs))
+        self.policy_opt.zero_grad()
+        policy_loss.backward()
+        self.policy_opt.step()
+        self.policy_loss = policy_loss.item()
 
     def latest_policy_loss(self) -> float:
         """The distillation loss of the latest update (waits for the policy process)."""
@@ -464,7 +375,7 @@ class RobustDDQN(Agent):
                 self.policy_target,
                 spec,
                 self.policy_opt,
-                max(2 * (self.cfg["batch_size"] + self.model_rows()), features.shape[0]),
+                max(2 * self.cfg["batch_size"], features.shape[0]),
                 features.shape[1],
                 self.n_actions,
                 self.obs_dim,
@@ -498,17 +409,13 @@ class RobustDDQN(Agent):
             self.policy_worker = None
 
     def _anneal_lr(self, optimizer: torch.optim.Optimizer, key: str) -> None:
-        """Set ``key``'s learning rate for this update: constant, or annealed from ``key`` to
-        ``key + "_end"`` over the run along ``lr_schedule`` (configs made before the keys
-        existed: constant, and linear)."""
+        """Set ``key``'s learning rate for this update: constant where ``key + "_end"`` is
+        null, else annealed linearly from ``key`` to it over the run."""
         rc = self.cfg["robust"]
-        end = rc.get(f"{key}_end")
+        end = rc[f"{key}_end"]
         if end is None:
             return
-        if self.switches.lr_schedule == "cosine":
-            lr = cosine_schedule(rc[key], end, self.progress())
-        else:
-            lr = linear_schedule(rc[key], end, 1.0, self.progress())
+        lr = linear_schedule(rc[key], end, 1.0, self.progress())
         for group in optimizer.param_groups:
             group["lr"] = lr
 
@@ -522,35 +429,11 @@ class RobustDDQN(Agent):
         if self.episode % rc["q_target_every"] == 0:
             self.q_c_target.load_state_dict(self.q_c.state_dict())
             self.q_d_target.load_state_dict(self.q_d.state_dict())
-            if self.switches.twin_constraint:
+            if self.twin_constraint:
                 self.q_d2_target.load_state_dict(self.q_d2.state_dict())
 
     def extra_counters(self) -> dict:
-        counters = {"eps": self.eps}  # checkpoints as before the counts and the model existed
-        if self.visit_counts is not None:
-            counters["visit_counts"] = torch.from_numpy(self.visit_counts.copy())
-        if self.model is not None:
-            for key, array in self.model.state_dict().items():
-                counters[key] = torch.from_numpy(array.copy())
-        return counters
+        return {"slack": self.slack}
 
     def load_extra_counters(self, counters: dict) -> None:
-        self.eps = float(counters["eps"])
-        if self.visit_counts is not None:
-            counts = counters.get("visit_counts")
-            if counts is None or tuple(counts.shape) != self.visit_counts.shape:
-                raise BadInputError("the checkpoint has no visit counts of this run's shape")
-            if torch.is_tensor(counts):
-                counts = counts.cpu().numpy()
-            self.visit_counts = np.array(counts, dtype=np.int64)
-        if self.model is not None:
-            try:
-                self.model.load_state_dict(
-                    {k: _as_numpy(counters[k]) for k in ExperienceModel.STATE_KEYS}
-                )
-            except (KeyError, ValueError) as exc:
-                raise BadInputError("the checkpoint has no experience model of this run") from exc
-
-
-def _as_numpy(value) -> np.ndarray:
-    return value.cpu().numpy() if torch.is_tensor(value) else np.asarray(value)
+        self.slack = float(counters["slack"])

@@ -18,19 +18,6 @@ from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import is_safe_name
 
-# Values that a run made before a training key existed was trained with, where the agent
-# reads the key directly (the other late keys are read with their old value as the default,
-# at their one place of use).
-LEGACY_TRAINING = {"position_octaves": 0}  # the raw position, before Fourier features
-
-
-def with_legacy_values(config: dict[str, Any]) -> dict[str, Any]:
-    """``config`` with the keys of ``LEGACY_TRAINING`` that its training section lacks filled
-    in, so that resuming, evaluating or transferring an old run builds the agent it trained."""
-    training = config["training"]
-    missing = {k: v for k, v in LEGACY_TRAINING.items() if k not in training}
-    return {**config, "training": {**training, **missing}} if missing else config
-
 
 def _known_part(schema: Schema, data: dict[str, Any]) -> dict[str, Any]:
     """``data`` without the keys ``schema`` no longer has (at every level)."""

@@ -49,12 +49,6 @@ TRAIN_SCHEMA: Schema = {
         0,
         12,
     ),
-    "observe_time": Field(
-        "bool",
-        False,
-        "the agent also sees its own step count t / N_max (a time-aware state: the time limit "
-        "becomes part of the MDP and ends it, instead of an unseen truncation; off = the paper)",
-    ),
     "long_start_share": Field(
         "float",
         None,
@@ -73,23 +67,6 @@ TRAIN_SCHEMA: Schema = {
         "0.7 x the longest mission the world holds: 70 with N_max = 100)",
         1,
         nullable=True,
-    ),
-    "probe_start_share": Field(
-        "float",
-        0.0,
-        "share of the training episodes that start at a point of the agent's own failed greedy "
-        "flights: at every periodic evaluation it also flies probe_starts greedy flights from "
-        "new uniform starts, and the points of those that fail are the pool (0 = off; "
-        "uavtl_cli/training/probe_starts.py)",
-        0.0,
-        1.0,
-    ),
-    "probe_starts": Field(
-        "int",
-        100,
-        "greedy probe flights per periodic evaluation (with probe_start_share)",
-        1,
-        MAX_EVAL_EPISODES,
     ),
     "n_step": Field("int", 10, "N1: steps of the n-step returns", 1, 1000),
     "discount": Field("float", 0.99, "alpha: discount factor", 0.0, 1.0),
@@ -152,13 +129,6 @@ TRAIN_SCHEMA: Schema = {
             exclusive_minimum=True,
             nullable=True,
         ),
-        "lr_schedule": Field(
-            "str",
-            "linear",
-            "shape of the annealing of q_lr and policy_lr to their end values: linear, or cosine "
-            "(half a cosine: the rates spend the last tenth of the run near their end values)",
-            choices=("linear", "cosine"),
-        ),
         "q_hidden": Field(
             "ints",
             [128, 128, 64],
@@ -176,42 +146,12 @@ TRAIN_SCHEMA: Schema = {
             "float", 10.0, "distance-seeking init: pi ~ exp(-d(q')/T)", 0.0, exclusive_minimum=True
         ),
         "init_steps": Field("int", 400, "supervised steps of the distance-seeking init", 0),
-        "q_prior_steps": Field(
-            "int",
-            0,
-            "supervised steps fitting Q_C to the free-space cost-to-go "
-            "of the distance-seeking path (0 = off)",
-            0,
-        ),
-        "budget_scale": Field(
-            "float",
-            1.0,
-            "the constraint bounds budget_scale x d_th expected failures",
-            0.0,
-            1.0,
-        ),
-        "act_ahead": Field(
-            "bool",
-            True,
-            "inside an episode the update draws the next action from the policy before its own "
-            "step, and the next minibatch before the next transition is stored, so the policy "
-            "process overlaps the parent (about 1.7x faster); false = the order of Chow et al. "
-            "and of uavtl before 2026-12-18 (act after the step, sample after storing)",
-        ),
         "failure_cost": Field(
             "float",
             1.0,
             "lambda: the robust agent's cost is c + lambda d, so failures are priced in the "
             "objective as well as bounded by the constraint (1 = the dueling agent's reward, "
             "docs/model.md, section 6; 0 = the paper: failures only in the constraint)",
-            0.0,
-        ),
-        "timeout_cost": Field(
-            "float",
-            0.0,
-            "P: with observe_time, a flight that reaches N_max without arriving pays, on its "
-            "last move, alpha times its free-space cost-to-go plus P, so the time-aware MDP "
-            "prices not arriving instead of ending for free (0 = no terminal cost)",
             0.0,
         ),
         "constraint_discount": Field(
@@ -233,72 +173,6 @@ TRAIN_SCHEMA: Schema = {
             "(TD3's clipped double Q, for a cost), against the LP's pull toward actions whose "
             "Q_D is too low (the paper: one Q_D, false)",
         ),
-        "policy_warmup_episodes": Field(
-            "int", 0, "episodes before the first policy update (Q_C and Q_D learn first)", 0
-        ),
-        "explore_temperature": Field(
-            "float",
-            1.0,
-            "T_e: training draws its actions from softmax(logits / T_e) instead of pi_hat, so "
-            "the agent keeps exploring after distillation has made pi_hat sharp (1 = pi_hat; "
-            "evaluation stays greedy)",
-            0.0,
-            exclusive_minimum=True,
-        ),
-        "explore_temperature_from": Field(
-            "int",
-            0,
-            "the training episode from which T_e applies (before it, draws come from pi_hat): "
-            "late exploration for an agent locked into its routes once pi_hat is sharp",
-            0,
-        ),
-        "count_bonus": Field(
-            "float",
-            0.0,
-            "kappa: training draws its actions from softmax(log pi + kappa / sqrt(1 + N)), N the "
-            "agent's own training moves with that action from that lattice cell (one move wide, "
-            "the geometry alone), so the actions it has seldom tried where it flies get tried; "
-            "the behaviour only: Q targets and the greedy evaluation are unchanged (0 = off)",
-            0.0,
-        ),
-        "cost_bonus": Field(
-            "float",
-            0.0,
-            "beta: Q_C learns the cost c + lambda d - beta_t / sqrt(1 + N), N the agent's own "
-            "earlier training moves with that action from that lattice cell, so the targets "
-            "carry an optimism for seldom-tried moves back along the routes that reach them "
-            "(beta_t annealed linearly from beta to 0 at cost_bonus_until; 0 = off)",
-            0.0,
-        ),
-        "cost_bonus_until": Field(
-            "float",
-            0.5,
-            "the share of the run at whose end the cost bonus has been annealed to 0 (the "
-            "replay still holds costs with the bonus until it has turned over)",
-            0.0,
-            1.0,
-            exclusive_minimum=True,
-        ),
-        "model_share": Field(
-            "float",
-            0.0,
-            "rows of the agent's own experience model per minibatch, as a share of batch_size, "
-            "added to the replayed rows: transitions (of model_steps moves) of uniformly drawn "
-            "moves from replayed places whose arrival the agent has measured (per lattice "
-            "cell one move wide: the failures seen on arrival, the cells found blocked; no "
-            "map), so Q_C learns the moves it has not tried (Dyna; 0 = off)",
-            0.0,
-            4.0,
-        ),
-        "model_steps": Field(
-            "int",
-            1,
-            "moves of each experience-model row: after its drawn first move it goes on with "
-            "the agent's cost-greedy move (argmin Q_C) through the model, like the replay's "
-            "n-step rows, stopping at the goal or before a move into a place not yet measured",
-            1,
-            1000,
-        ),
         "cost_trace_cut": Field(
             "float",
             0.5,
@@ -309,16 +183,6 @@ TRAIN_SCHEMA: Schema = {
             "one move's cost, is the default since 2026-12-23, runs made before keep null)",
             0.0,
             nullable=True,
-        ),
-        "straight_share": Field(
-            "float",
-            0.0,
-            "probability that a training move is the free-space move toward the goal (the "
-            "greedy yardstick's, no map needed) instead of a draw from pi_hat: flights that cut "
-            "through failures to save moves, whose cost Q_C otherwise rarely sees (0 = pi_hat; "
-            "evaluation stays greedy)",
-            0.0,
-            maximum=1.0,
         ),
     },
     "dueling": {
@@ -375,23 +239,4 @@ def resolve_training(
         if not isinstance(data, dict):
             raise BadInputError(f"{source}: the top level must be a mapping of keys")
         merge_validated(TRAIN_SCHEMA, cfg, data, source)
-    check_combinations(cfg, source)
     return cfg
-
-
-def check_combinations(cfg: dict[str, Any], source: str) -> None:
-    """Refuse keys that are valid alone but not together (for a transfer learner too, whose
-    ``--config`` lands on its teacher's config). Configs made before a key existed lack it."""
-    robust = cfg["robust"]
-    observe_time = cfg.get("observe_time", False)
-    if robust.get("timeout_cost", 0.0) > 0 and not observe_time:
-        # a position-only agent bootstraps through the time limit: a terminal cost there
-        # would be a cost its state cannot predict
-        raise BadInputError(f"{source}: robust.timeout_cost needs observe_time: true")
-    if robust.get("model_share", 0.0) > 0:
-        if observe_time:  # the model knows places, not the clock a transition would need
-            raise BadInputError(f"{source}: robust.model_share needs observe_time: false")
-        if robust.get("cost_bonus", 0.0) > 0:  # the model's rows would lack the bonus
-            raise BadInputError(
-                f"{source}: robust.model_share and robust.cost_bonus exclude each other"
-            )

@@ -32,14 +32,13 @@ def longest_mission(world: World) -> int:
 def resolve_long_starts(tcfg: dict, world: World) -> dict:
     """``tcfg`` with ``long_start_share`` and ``long_start_min_steps`` set (a null is the
     default for ``tcfg['algo']`` and ``world``), checked against the world before a run folder
-    is written. Explicit values are kept, and so is a stored config of a run made before the
-    keys existed (absent keys: uniform starts, so its resume stays exact)."""
+    is written. Explicit values are kept."""
     out = dict(tcfg)
-    if "long_start_share" in out and out["long_start_share"] is None:
+    if out["long_start_share"] is None:
         out["long_start_share"] = DEFAULT_LONG_START_SHARE[out["algo"]]
-    if "long_start_min_steps" in out and out["long_start_min_steps"] is None:
+    if out["long_start_min_steps"] is None:
         out["long_start_min_steps"] = max(1, round(LONG_START_FRACTION * longest_mission(world)))
-    if out.get("long_start_share", 0.0) > 0.0:
+    if out["long_start_share"] > 0.0:
         check_far_starts(world, out["long_start_min_steps"])
     return out
 

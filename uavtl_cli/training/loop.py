@@ -19,6 +19,7 @@ import numba
 import numpy as np
 import torch
 
+from uavtl_cli.config.migrate import CHECKPOINT_FORMAT, migrate_checkpoint
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.metrics import evaluation_row
 from uavtl_cli.evaluation.rollout import evaluation_starts, rollout
@@ -38,10 +39,8 @@ from uavtl_cli.training.logs import (
     logged_episodes,
     truncate_csv,
 )
-from uavtl_cli.training.probe_starts import ProbeStarts
 from uavtl_cli.training.runs import RunDir
 
-CHECKPOINT_FORMAT = 1
 # what loading a checkpoint of another agent (algorithm, architecture) into this one raises
 STATE_MISMATCH = (KeyError, ValueError, TypeError, RuntimeError, AttributeError)
 
@@ -70,9 +69,9 @@ def load_checkpoint(path: Path) -> dict:
         raise BadInputError(
             f"{path}: damaged or unreadable checkpoint ({type(exc).__name__})"
         ) from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+    if not isinstance(state, dict) or state.get("format") not in range(1, CHECKPOINT_FORMAT + 1):
         raise BadInputError(f"{path}: not a uavtl checkpoint (format {CHECKPOINT_FORMAT})")
-    return state
+    return migrate_checkpoint(state)
 
 
 def load_modules(agent, state: dict) -> None:
@@ -112,8 +111,8 @@ class Trainer:
         self.eval_oracle = oracle_steps(world, self.eval_starts)
         # Model selection (Stable-Baselines3's EvalCallback practice) on starts of their own
         # stream, so the final evaluation of the kept weights on the standard starts is
-        # unbiased. Runs made before the key existed have none (their resume stays exact).
-        n_select = tcfg.get("select_starts", 0)
+        # unbiased.
+        n_select = tcfg["select_starts"]
         self.select_starts = (
             sample_starts(
                 world, n_select, rng_for(ev["seed"], f"select.starts.{world.env}.{world.band}")
@@ -122,12 +121,6 @@ class Trainer:
             else None
         )
         self.best = {"score": -1.0, "episode": -1}
-        # training starts on the agent's own failed greedy flights (off: none, no RNG drawn)
-        self.probe = (
-            ProbeStarts(world, tcfg["probe_starts"], tcfg["seed"])
-            if tcfg.get("probe_start_share", 0.0) > 0.0
-            else None
-        )
 
     def eval_settings(self) -> dict:
         return self.eval_cfg
@@ -144,7 +137,6 @@ class Trainer:
                 "best_episode": self.best["episode"],
             },
             "extra": self.extra_state(),
-            **({"probe": self.probe.state()} if self.probe is not None else {}),
         }
 
     def extra_state(self) -> dict:
@@ -163,21 +155,14 @@ class Trainer:
                 self.starts_rng.bit_generator.state = state["loop"]["starts_rng"]
                 self.wall_s = float(state["loop"]["wall_s"])
                 self.best = {
-                    "score": float(state["loop"].get("best_score", -1.0)),
-                    "episode": int(state["loop"].get("best_episode", -1)),
+                    "score": float(state["loop"]["best_score"]),
+                    "episode": int(state["loop"]["best_episode"]),
                 }
-                self.load_extra_state(state.get("extra", {}))
+                self.load_extra_state(state["extra"])
             except STATE_MISMATCH as exc:
                 raise BadInputError(
                     f"{self.run.checkpoint}: does not fit this run's agent ({type(exc).__name__})"
                 ) from None
-            if self.probe is not None:
-                if "probe" not in state:
-                    raise BadInputError(
-                        f"{self.run.checkpoint}: made without probe_start_share, cannot resume "
-                        "with it"
-                    )
-                self.probe.load_state(state["probe"])
             done = self.agent.episode
             check_logs_reach(self.run, done)
         else:
@@ -232,11 +217,6 @@ class Trainer:
             "best": best,
         }
 
-    def refresh_probes(self) -> None:
-        """New greedy probe flights, whose failures are the next training starts (if on)."""
-        if self.probe is not None:
-            self.probe.refresh(self.agent, self.eval_settings()["seed"])
-
     def best_state(self) -> dict:
         """The networks only (what evaluation and transfer need), with their episode."""
         return {
@@ -285,15 +265,9 @@ class Trainer:
         self.agent.begin_episode(obs)
 
     def draw_start(self) -> np.ndarray:
-        """This episode's start: uniform (docs/model.md, section 6); with ``probe_start_share`` > 0
-        that often a point of the agent's latest failed greedy probes; with ``long_start_share`` > 0
-        that often (of the rest) a long mission. Runs made before the keys existed draw as they
-        did."""
-        if self.probe is not None and self.starts_rng.random() < self.cfg["probe_start_share"]:
-            start = self.probe.draw(self.starts_rng)
-            if start is not None:
-                return start
-        share = self.cfg.get("long_start_share", 0.0)
+        """This episode's start: uniform (docs/model.md, section 6); with ``long_start_share`` > 0
+        that often a long mission."""
+        share = self.cfg["long_start_share"]
         if share > 0.0 and self.starts_rng.random() < share:
             return sample_far_starts(
                 self.world, 1, self.starts_rng, self.cfg["long_start_min_steps"]
@@ -302,8 +276,7 @@ class Trainer:
 
     def run_episode(self, batch: UAVBatch) -> dict:
         start = self.draw_start()
-        # what the agent sees: the position and, if time-aware, its own clock
-        obs = self.agent.features(batch.reset(start), batch.steps)[0]
+        obs = np.asarray(batch.reset(start), np.float32)[0]  # what the agent sees: the position
         self.begin_episode(obs)
         ret = cost = 0.0
         teacher = 0
@@ -312,7 +285,7 @@ class Trainer:
             action, by_teacher = self.choose_action(obs, step)
             teacher += int(by_teacher)
             out = batch.step(np.array([action]))
-            nxt = self.agent.features(out.observation, batch.steps)[0].copy()
+            nxt = np.array(out.observation[0], np.float32)
             self.agent.observe(
                 obs,
                 action,
@@ -336,7 +309,7 @@ class Trainer:
             "success": bool(batch.success[0]),
             "violation": bool(batch.failures[0] > self.world.failure_budget),
             "teacher_share": teacher / max(step, 1),
-            "eps": self.agent.episode_eps(),
+            "eps": self.agent.episode_slack(),  # the log's name for eps', the paper's symbol
         }
 
     # -- the run ---------------------------------------------------------------------------
@@ -361,7 +334,6 @@ class Trainer:
                 evals.write(self.periodic_eval(0))
                 if selects is not None:
                     selects.write(self.select(0))
-                self.refresh_probes()
             t_last = time.perf_counter()
             for ep in range(done, total):
                 if stop_after is not None and ep - done >= stop_after:
@@ -380,8 +352,6 @@ class Trainer:
                     evals.write(self.periodic_eval(finished))
                     if selects is not None:
                         selects.write(self.select(finished))
-                    if finished < total:
-                        self.refresh_probes()
                 if finished % self.cfg["checkpoint_every"] == 0 or finished == total:
                     save_checkpoint(self.run.checkpoint, self.state())
                     self.run.drop_backup()  # a --force replacement is now this run

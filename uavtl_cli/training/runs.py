@@ -17,7 +17,8 @@ from pathlib import Path
 import yaml
 
 from uavtl_cli import __version__
-from uavtl_cli.config.stored import stored_value_problem, with_legacy_values
+from uavtl_cli.config.migrate import FORMAT_VERSION, migrate
+from uavtl_cli.config.stored import stored_value_problem
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import atomic_write_text, exclusive_lock, is_safe_name
 
@@ -133,8 +134,8 @@ class RunDir:
         return row
 
     def read_config(self) -> dict:
-        """The stored config, checked (its sections and values), with the values of keys that
-        runs made before them lack (``config.stored.LEGACY_TRAINING``)."""
+        """The stored config, checked (its sections and values) and brought to the current
+        format (``config.migrate``: older runs get the values they were trained with)."""
         try:
             data = yaml.safe_load(self.config.read_text(encoding="utf-8"))
         except UnicodeDecodeError:
@@ -146,7 +147,10 @@ class RunDir:
         problem = _config_problem(data)
         if problem:
             raise BadInputError(f"{self.config}: damaged run config ({problem})")
-        return with_legacy_values(data)
+        try:
+            return migrate(data)
+        except BadInputError as exc:
+            raise BadInputError(f"{self.config}: {exc}") from None
 
 
 def _config_problem(data) -> str | None:
@@ -289,7 +293,8 @@ def write_run_files(run: RunDir, config: dict, city_hash: str) -> None:
     """config.yaml (fully resolved) and meta.json (versions, command, seed, city hash)."""
     (run.root / "metrics").mkdir(parents=True, exist_ok=True)
     (run.root / "checkpoints").mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run.config, yaml.safe_dump(config, sort_keys=False, default_flow_style=None))
+    stored = {"format_version": FORMAT_VERSION, **config}
+    atomic_write_text(run.config, yaml.safe_dump(stored, sort_keys=False, default_flow_style=None))
     meta = {
         "run": run.name,
         "command": " ".join(["uavtl", *sys.argv[1:]]),

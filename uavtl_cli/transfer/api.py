@@ -10,6 +10,8 @@ import json
 from functools import partial
 from pathlib import Path
 
+import yaml
+
 from uavtl_cli.config.scenario import config_hash
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.runs import RunDir
@@ -32,10 +34,12 @@ def teacher_city_hash(teacher: RunDir, teacher_cfg: dict) -> str:
         return config_hash(teacher_cfg["scenario"])
 
 
-def teacher_config_hash(teacher_cfg: dict) -> str:
-    """A fingerprint of the teacher's stored config: a resume checks that the run named as the
-    teacher is still the one the transfer started from (not one replaced with --force)."""
-    text = json.dumps(teacher_cfg, sort_keys=True, default=str)
+def teacher_config_hash(teacher: RunDir) -> str:
+    """A fingerprint of the teacher's stored config as written (before any migration): a
+    resume checks that the run named as the teacher is still the one the transfer started
+    from (not one replaced with --force)."""
+    stored = yaml.safe_load(teacher.config.read_text(encoding="utf-8"))
+    text = json.dumps(stored, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -69,7 +73,6 @@ def check_teacher(
 ARCHITECTURE_KEYS = (
     ("algo",),
     ("position_octaves",),
-    ("observe_time",),
     ("robust", "q_hidden"),
     ("robust", "policy_hidden"),
     ("robust", "twin_constraint"),
@@ -97,7 +100,7 @@ def learner_config(
     rate and explores by Boltzmann draws from ``DUELING_EXPLORE_TEMPERATURE`` unless
     ``config_data`` sets ``dueling.lr`` or ``dueling.explore_temperature``."""
     from uavtl_cli.config.scenario import merge_validated
-    from uavtl_cli.config.training import TRAIN_SCHEMA, check_combinations
+    from uavtl_cli.config.training import TRAIN_SCHEMA
 
     tcfg = copy.deepcopy(teacher_tcfg)
     if config_data:
@@ -109,7 +112,6 @@ def learner_config(
                     f"{config_source}: key '{'.'.join(path)}' would change the teacher's "
                     f"architecture ({theirs} -> {ours}); weight transfer needs the same"
                 )
-        check_combinations(tcfg, config_source)
     # validated as a training config's keys are (bounds, finite): --episodes 10**20 was stored
     merge_validated(
         TRAIN_SCHEMA, tcfg, {k: v for k, v in overrides.items() if v is not None}, "command line"
@@ -174,11 +176,10 @@ def resume_transfer(run: RunDir, device: str = "cpu", quiet: bool = True) -> dic
     from uavtl_cli.training.load import find_run
 
     stored = stored_transfer_config(run)
-    # runs made before the key existed started from the teacher's own policy
-    topts = {"policy_temperature": 1.0, **stored["transfer"], "allow_city_mismatch": True}
+    topts = {**stored["transfer"], "allow_city_mismatch": True}
     teacher = find_run(run.root.parent.parent, stored["transfer"]["teacher"])
     expected = stored["transfer"].get("teacher_config_sha256")  # runs made before lack it
-    if expected is not None and teacher_config_hash(teacher.read_config()) != expected:
+    if expected is not None and teacher_config_hash(teacher) != expected:
         raise BadInputError(
             f"teacher '{teacher.name}' is not the run this transfer started from (its config "
             "changed: replaced with --force?); start the transfer again with --force"
@@ -239,7 +240,7 @@ def run_transfer(
             "teacher_env": teacher_cfg["env"],
             "teacher_band": TEACHER_BAND,
             "teacher_city_sha256": teacher_city_hash(teacher, teacher_cfg),
-            "teacher_config_sha256": teacher_config_hash(teacher_cfg),
+            "teacher_config_sha256": teacher_config_hash(teacher),
             **opts,
         }
     }
