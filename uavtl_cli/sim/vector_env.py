@@ -3,8 +3,8 @@
 ``gymnasium.make_vec("uavtl/UAVPath-v0", num_envs=N, vectorization_mode="vector_entry_point",
 env="highrise", band="sub6")`` returns this class. It equals ``SyncVectorEnv`` over N
 ``UAVPathEnv`` in ``AutoresetMode.SAME_STEP`` step for step (observations, rewards, flags,
-``info`` with its ``_key`` masks, ``final_obs`` and ``final_info``) for the same seeds, at
-50-100x its speed.
+``info`` with its ``_key`` masks, ``final_obs`` and ``final_info``) for the same seeds, and
+runs 5x (N = 1) to 300x (N = 1024) as fast (benchmarks/bench_sim.py).
 
 SAME_STEP, not NEXT_STEP: every transition a step returns is real (the final one's next state
 is ``info["final_obs"]``), so a replay buffer stores every step and needs no mask of reset
