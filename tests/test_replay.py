@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavtl_cli.agents.replay import NStepPrioritizedReplay, SumTree
+from uavtl_cli.agents.replay import NStepPrioritizedReplay
+from uavtl_cli.agents.sum_tree import SumTree
 
 
 def test_sum_tree_proportions_and_updates():

@@ -14,7 +14,6 @@ from tests.figure_checks import assert_figure
 from tests.report_fixtures import make_fixture_workdir, matching, sd
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.evaluation.budget_test import over_budget_test
-from uavtl_cli.evaluation.transfer_metrics import compare_runs
 from uavtl_cli.report.build import default_out, write_report
 from uavtl_cli.report.claims import claim_rows, time_point_met
 from uavtl_cli.report.collect import collect_runs
@@ -22,6 +21,7 @@ from uavtl_cli.report.figures import FIGURES
 from uavtl_cli.report.formats import cell, latex
 from uavtl_cli.report.tables import TABLES, transfer_columns, transfer_rows
 from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.metrics import compare_runs
 
 FIXTURE_FIGURES = [n for n in FIGURES if n != "fig6_radio_maps_highrise"]
 SUFFIXES = (".md", ".csv", ".tex", ".json")

@@ -271,7 +271,10 @@ def test_resume_refuses_logs_that_do_not_reach_the_checkpoint(trained, tmp_path,
 def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
     work, run = copy_run(trained, tmp_path)
     res = run_uavtl("train", "--name", "run1", "--resume", "--band", "mmwave", workdir=work)
-    one_line_error(res, "drop --band")
+    one_line_error(res, "--band (stored 'sub6', given 'mmwave')")
+    again = ("train", "--name", "run1", "--resume", "--band", "sub6", "--quiet")
+    res = run_uavtl(*again, workdir=work)
+    assert res.returncode == 0, res.stderr  # the run's own band: the original command resumes
     config = yaml.safe_load((run / "config.yaml").read_text())
     (run / "config.yaml").write_text(yaml.safe_dump({**config, "transfer": {"teacher": "t"}}))
     res = run_uavtl("train", "--name", "run1", "--resume", workdir=work)
@@ -330,7 +333,7 @@ def test_the_gymnasium_env_checks_its_band_first_and_reads_uavtl_workdir(tmp_pat
 
 
 def test_transfer_numbers_must_be_finite_and_in_range():
-    from uavtl_cli.transfer.api import check_transfer_numbers
+    from uavtl_cli.config.transfer_options import check_transfer_numbers
 
     check_transfer_numbers({"noise_std": 0.0, "theta_m": 20.0, "prefill_episodes": 250})
     for bad in (
@@ -383,7 +386,8 @@ def test_transfer_to_the_teachers_own_name_is_refused(trained, tmp_path):
 
 
 def test_learner_overrides_are_validated_like_a_training_config():
-    from uavtl_cli.transfer.api import check_transfer_numbers, learner_config
+    from uavtl_cli.config.transfer_options import check_transfer_numbers
+    from uavtl_cli.transfer.api import learner_config
 
     teacher = resolve_training({"algo": "dueling"})
     for kwargs in (

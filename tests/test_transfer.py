@@ -381,11 +381,22 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
     r = run_uavtl("transfer", "--name", name, "--resume", "--quiet", workdir=work)
     assert r.returncode == 0, r.stderr
     assert (run / "metrics" / "episodes.csv").read_text() == before
-    # options that a resume would ignore are refused, not dropped silently
-    for extra in (["--episodes", "10"], ["--teacher", f"{algo}-sub6"], ["--no-advice"]):
+    # the original command with --resume is accepted (its flags equal the stored config) ...
+    original = ["--teacher", f"{algo}-sub6", "--episodes", "5", "--prefill-episodes", "20"]
+    r = run_uavtl("transfer", "--name", name, "--resume", "--quiet", *original, workdir=work)
+    assert r.returncode == 0, r.stderr
+    # ... and options that a resume would ignore are refused, not dropped silently, each named
+    # with its stored and given value
+    other = "dueling-sub6" if algo == "robust" else "robust-sub6"
+    for extra, stored in (
+        (["--episodes", "10"], "5"),
+        (["--teacher", other], f"'{algo}-sub6'"),
+        (["--no-advice"], "False"),
+    ):
         r = run_uavtl("transfer", "--name", name, "--resume", *extra, workdir=work)
         lines = r.stderr.strip().splitlines()
-        assert r.returncode == 2 and len(lines) == 1 and f"drop {extra[0]}" in lines[0], r.stderr
+        assert r.returncode == 2 and len(lines) == 1, r.stderr
+        assert f"{extra[0]} (stored {stored}, given " in lines[0], r.stderr
     assert (run / "metrics" / "episodes.csv").read_text() == before
 
 

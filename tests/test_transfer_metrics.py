@@ -1,5 +1,5 @@
 """Transfer metrics (docs/model.md, section 10) on hand-made run folders, and
-``uavtl eval --compare`` end to end."""
+``uavtl compare`` end to end."""
 
 from __future__ import annotations
 
@@ -17,17 +17,17 @@ from uavtl_cli.cli.eval_commands import results_folder_name
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.training import resolve_training
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.evaluation.transfer_metrics import (
+from uavtl_cli.training.loop import EPISODE_COLUMNS, EVAL_COLUMNS
+from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.metrics import (
     area_under_curve,
-    compare_lines,
     compare_runs,
     ratio_bound,
     read_eval_curve,
     start_interval,
     time_to_threshold,
 )
-from uavtl_cli.training.loop import EPISODE_COLUMNS, EVAL_COLUMNS
-from uavtl_cli.training.runs import RunDir
+from uavtl_cli.transfer.metrics_tables import compare_lines
 
 SCENARIO = {"name": "highrise", "seed": 0, "evaluation": {"episodes": 500, "seed": 7}}
 TRAINING = {"algo": "robust", "episodes": 300, "eval_every": 100, "eval_starts": 100}

@@ -1,8 +1,13 @@
 """uavtl: connectivity-aware UAV path design with deep RL and transfer learning.
 
-The package is layered along the pipeline: ``config`` (scenarios) -> ``city`` (buildings, sites)
--> ``radio`` (path loss, antennas, LoS) -> ``maps`` (Monte Carlo outage maps, HDF5 cache) ->
-``sim`` (constrained MDP) -> ``policies`` (yardsticks, agents) -> ``evaluation`` -> ``cli``.
+The package is layered along the pipeline, each layer importing only those before it (checked
+by ``lint-imports``, the contract in pyproject.toml): ``config`` (scenarios, training keys,
+run-format migration) -> ``city`` (buildings, sites) -> ``radio`` (path loss, antennas, LoS) ->
+``maps`` (Monte Carlo outage maps, HDF5 cache) -> ``sim`` (the constrained MDP, Gymnasium envs)
+-> ``policies`` (yardsticks) -> ``agents`` (robust and dueling DDQN) -> ``evaluation`` ->
+``training`` (run folders, the loop) -> ``transfer`` (advice, memory, metrics) -> ``plotting``
+-> ``report`` -> ``reproduce`` -> ``cli``. Beneath them all: ``errors``, ``io``, ``seeding``,
+``signals``, ``progress`` and ``machine``.
 Heavy modules (Numba kernels, h5py, matplotlib) are imported lazily so that ``uavtl --help``
 stays fast. Importing the package registers the Gymnasium id ``uavtl/UAVPath-v0``
 (docs/model.md, section 12).

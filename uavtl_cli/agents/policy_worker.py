@@ -24,6 +24,9 @@ files (in /dev/shm where it exists) that both processes map, so no weights are c
 child owns the policy's Adam state and hands it back for checkpoints. The child is a plain
 ``python -m uavtl_cli.agents.policy_worker FD`` (not ``multiprocessing``), so a user's script
 needs no ``if __name__ == "__main__"`` guard; messages go over a socket pair.
+
+(One module past 400 lines: both ends of the pipe protocol, parent and child, stay in one
+file so that a change to a message is made on both sides at once.)
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from pathlib import Path
 import torch
 
 from uavtl_cli.errors import UavtlError
+from uavtl_cli.machine import usable_cores
 
 
 def _mapped(path: str, shape: tuple[int, ...]) -> torch.Tensor:
@@ -112,7 +116,7 @@ def wants_policy_process(cfg: dict, device: torch.device) -> bool:
     otherwise. It changes the speed only: the weights are the same either way."""
     from uavtl_cli.config.training import POLICY_PROCESS_ENV  # not needed by the child
 
-    mode = cfg.get("policy_process")  # runs made before the key: auto
+    mode = cfg["policy_process"]
     if mode is False or device.type != "cpu":
         return False
     if mode is True:
@@ -120,7 +124,7 @@ def wants_policy_process(cfg: dict, device: torch.device) -> bool:
     if os.environ.get(POLICY_PROCESS_ENV) in ("0", "1"):
         return os.environ[POLICY_PROCESS_ENV] == "1"
     return (
-        len(os.sched_getaffinity(0)) >= 2
+        usable_cores() >= 2
         and torch.get_num_threads() == 1
         and cfg["episodes"] >= POLICY_PROCESS_MIN_EPISODES
     )

@@ -3,22 +3,9 @@
 Networks: Q_C (cost), Q_D (constraint cost), each ``robust.q_hidden`` wide (128-128-64 by
 default, the paper's 64-64-32 before 2026-12-22) -> A; a policy pi_hat
 (512-256-128-128-64-64-32 -> A, softmax); a target copy of each. The baseline policy pi_B is the
-policy's target copy. Per training step:
+policy's target copy. One training step, as the paper writes it, is in ``robust_update.py``.
 
-1. act by sampling from pi_hat(.|s);
-2. store (s, a, c, d, s') in the n-step window; the episode's eps' travels with it:
-       eps' = (d_th - pi_B(.|s0)^T Q_D(s0, .)) / Q_T(0),   Q_T(n) = sum_{t=0}^{N_max-n-1} alpha^t;
-3. from a prioritised minibatch, bootstrap under the safe policy at s' (online nets choose,
-   target nets evaluate, as in double Q-learning):
-       pi*(.|s') = argmin_pi pi^T Q_C(s')  s.t. (pi - pi_B(.|s'))^T Q_L(s') <= eps',
-       Q_L = Q_D + eps' Q_T  (Q_T does not depend on the action, so it cancels in the constraint),
-       y_c = c_{n:n+N1} + alpha^k pi*(s')^T Q_C^-(s'),  y_d likewise with d and Q_D^-;
-4. minimise the importance-weighted squared TD errors of Q_C and Q_D; the new priority of a
-   sample is |delta_c| + |delta_d|, windowed by the replay (eta max + (1 - eta) mean);
-5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
-   infinite where pi* is zero).
-
-The equations are the plain functions of ``robust_update.py``; this class is their executor: it
+Its equations are the plain functions of ``robust_update.py``; this class is their executor: it
 draws the batches, runs the networks and, for speed, hands the policy's step to a second
 process (``policy_worker.py``) and acts one step ahead (below). The defaults depart from the
 paper in three places (docs/training.md has the measurements): ``robust.constraint_discount``
@@ -60,11 +47,8 @@ from uavtl_cli.agents.networks import (
     distillation_loss,
     linear_schedule,
 )
-from uavtl_cli.agents.policy_worker import (
-    PolicyProcessError,
-    PolicyWorker,
-    wants_policy_process,
-)
+from uavtl_cli.agents.policy_process import PolicyProcessMixin
+from uavtl_cli.agents.policy_worker import PolicyWorker
 from uavtl_cli.agents.replay import Batch
 from uavtl_cli.agents.robust_update import (
     bootstrap_targets,
@@ -87,7 +71,7 @@ class Prefetch:
     baseline: torch.Tensor | None  # pi_B at s and s'; None while the policy process has it
 
 
-class RobustDDQN(Agent):
+class RobustDDQN(PolicyProcessMixin, Agent):
     algo = "robust"
     network_names = ("q_c", "q_d", "policy")
     optimizer_names = ("q_opt", "policy_opt")
@@ -221,16 +205,6 @@ class RobustDDQN(Agent):
         p = probs[0].cpu().numpy().astype(np.float64)
         return int(self.rng.choice(self.n_actions, p=p / p.sum()))
 
-    def cached_probs(self, obs: np.ndarray) -> torch.Tensor | None:
-        """pi_hat(.|obs) as the latest update computed it ahead, before its policy step (so
-        the policy process can act and step at once), if that update was told this state."""
-        cache, self.act_cache = self.act_cache, None
-        if cache is None or not np.array_equal(cache[0], obs):
-            return None
-        if cache[1] is not None:
-            return cache[1]
-        return self.policy_worker.act_probs() if self.policy_worker is not None else None
-
     def observe(
         self, obs, action, cost, constraint, reward, next_obs, terminated, truncated, store=True
     ):
@@ -242,11 +216,6 @@ class RobustDDQN(Agent):
         return super().observe(
             obs, action, cost, constraint, reward, next_obs, terminated, truncated, store
         )
-
-    def settle(self) -> None:
-        """Let the policy process finish what it was asked (no-op without one)."""
-        if self.policy_worker is not None:
-            self.policy_worker.settle()
 
     def greedy_scores(self, obs: torch.Tensor) -> torch.Tensor:
         self.settle()
@@ -353,60 +322,6 @@ class RobustDDQN(Agent):
         policy_loss.backward()
         self.policy_opt.step()
         self.policy_loss = policy_loss.item()
-
-    def latest_policy_loss(self) -> float:
-        """The distillation loss of the latest update (waits for the policy process)."""
-        if self.policy_worker is not None:
-            return self.policy_worker.result()
-        return self.policy_loss
-
-    # -- the policy step's process (agents/policy_worker.py) -------------------------------
-    def wants_policy_process(self) -> bool:
-        """Whether this run's policy step gets its own process (see policy_worker.py)."""
-        return wants_policy_process(self.cfg, self.device)
-
-    def _policy_worker(self, features: torch.Tensor) -> PolicyWorker | None:
-        """The policy process for an update on ``features`` (s and s'), started on first use."""
-        if self.policy_worker is None and self.wants_policy_process():
-            rc = self.cfg["robust"]
-            spec = (self.obs_dim, self.n_actions, rc["policy_hidden"], self.cfg["position_octaves"])
-            self.policy_worker = PolicyWorker(
-                self.policy,
-                self.policy_target,
-                spec,
-                self.policy_opt,
-                max(2 * self.cfg["batch_size"], features.shape[0]),
-                features.shape[1],
-                self.n_actions,
-                self.obs_dim,
-            )
-        return self.policy_worker
-
-    def state_dict(self) -> dict:
-        if self.policy_worker is not None:  # the child holds the policy's Adam state
-            self.policy_opt.load_state_dict(self.policy_worker.optimizer_state())
-        return super().state_dict()
-
-    def load_state_dict(self, state: dict) -> None:
-        self.settle()  # no step of the policy process may write the weights under the load
-        self.act_cache = self.prefetched = None  # drawn from the weights being replaced
-        super().load_state_dict(state)
-        if self.policy_worker is not None:
-            self.policy_worker.load_optimizer_state(self.policy_opt.state_dict())
-
-    def close(self) -> None:
-        """Stop the policy process, keeping its Adam state here (a later update starts a new
-        one from it)."""
-        self.act_cache = self.prefetched = None  # both may refer to the child's buffers
-        if self.policy_worker is None:
-            return
-        try:
-            self.policy_opt.load_state_dict(self.policy_worker.optimizer_state())
-        except PolicyProcessError:
-            pass  # the child died (the run reports it); its state goes with it
-        finally:
-            self.policy_worker.close()
-            self.policy_worker = None
 
     def _anneal_lr(self, optimizer: torch.optim.Optimizer, key: str) -> None:
         """Set ``key``'s learning rate for this update: constant where ``key + "_end"`` is

@@ -1,5 +1,20 @@
 """The robust DDQN update as the paper writes it (section III-C, appendix A; Chow et al. 2018).
 
+Per training step:
+
+1. act by sampling from pi_hat(.|s);
+2. store (s, a, c, d, s') in the n-step window; the episode's eps' travels with it:
+       eps' = (d_th - pi_B(.|s0)^T Q_D(s0, .)) / Q_T(0),   Q_T(n) = sum_{t=0}^{N_max-n-1} alpha^t;
+3. from a prioritised minibatch, bootstrap under the safe policy at s' (online nets choose,
+   target nets evaluate, as in double Q-learning):
+       pi*(.|s') = argmin_pi pi^T Q_C(s')  s.t. (pi - pi_B(.|s'))^T Q_L(s') <= eps',
+       Q_L = Q_D + eps' Q_T  (Q_T does not depend on the action, so it cancels in the constraint),
+       y_c = c_{n:n+N1} + alpha^k pi*(s')^T Q_C^-(s'),  y_d likewise with d and Q_D^-;
+4. minimise the importance-weighted squared TD errors of Q_C and Q_D; the new priority of a
+   sample is |delta_c| + |delta_d|, windowed by the replay (eta max + (1 - eta) mean);
+5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
+   infinite where pi* is zero).
+
 Each function is one equation, on tensors of a minibatch, with no state: the agent
 (``robust.py``) draws the batch, runs the networks and calls these in order. Notation: c and d
 are the stored n-step sums of the cost and of the failures, ``keep`` is alpha^k (1 - done) of the

@@ -9,11 +9,11 @@ from pathlib import Path
 import click
 
 from uavtl_cli.cli.common import (
-    GivenPath,
     band_progress,
     check_png_target,
     check_writable,
     console,
+    out_option,
     progress_bar,
     workdir_option,
 )
@@ -129,12 +129,7 @@ def _summary_table(city, status: str, elapsed: float):
 @click.command("build-city")
 @city_options
 @click.option("--bands", default="sub6,mmwave", show_default=True, help="Bands to build.")
-@click.option(
-    "--out",
-    type=GivenPath(dir_okay=False),
-    default=None,
-    help="Map file [default: WORKDIR/cities/ENV-seedN.h5].",
-)
+@out_option("Map file [default: WORKDIR/cities/ENV-seedN.h5].")
 @click.option("--force", is_flag=True, help="Rebuild even if a valid file exists.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option(
@@ -175,7 +170,6 @@ def build_city(
     verb = "reused existing" if status == "reused" else "wrote"
     console().print(f"{verb} {path}" + ("" if status in ("reused", "built") else f" [{status}]"))
     if check and status != "reused":
-        from uavtl_cli.cli.eval_commands import validity_table
         from uavtl_cli.evaluation.evaluate import scenario_validity
 
         console().print(validity_table(city, scenario_validity(city)))
@@ -190,12 +184,7 @@ def build_city(
     default=None,
     help="Plot this map file instead of the scenario's cached map.",
 )
-@click.option(
-    "--out",
-    type=GivenPath(dir_okay=False),
-    default=None,
-    help="PNG path [default: WORKDIR/cities/ENV-seedN.png; with --map, beside the map file].",
-)
+@out_option("PNG path [default: WORKDIR/cities/ENV-seedN.png; with --map, beside the map file].")
 def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, out):
     """Write a PNG: buildings and sites, and per band the SINR map with failure cells outlined.
 
@@ -218,3 +207,33 @@ def plot_city(env, scenario_file, seed, samples, cell_size, workdir, map_file, o
     check_png_target(png)
     plot_city_map(city, png)
     console().print(f"wrote {png}")
+
+
+def validity_table(city, results: list[dict]):
+    from rich.table import Table
+
+    table = Table(title=f"{city.cfg['name']}: scenario validity")
+    for col in (
+        "band",
+        "oracle",
+        "greedy",
+        "greedy/oracle",
+        "failure share",
+        "bands differ",
+        "checks",
+    ):
+        table.add_column(col, justify="left" if col in ("band", "checks") else "right")
+    for r in results:
+        failed = [k for k, ok in r["checks"].items() if not ok]
+        verdict = "all pass" if not failed else "FAIL: " + "; ".join(failed)
+        differ = "-" if r["bands_differ"] is None else f"{r['bands_differ']:.3f}"
+        table.add_row(
+            r["band"],
+            f"{r['oracle_success']:.3f}",
+            f"{r['greedy_success']:.3f}",
+            f"{r['greedy_over_oracle']:.3f}",
+            f"{r['failure_share']:.3f}",
+            differ,
+            verdict,
+        )
+    return table

@@ -24,6 +24,15 @@ class GivenPath(click.Path):
         return super().convert(value, param, ctx)
 
 
+def out_option(help_text: str, folder: bool = False):
+    """``--out``: a file (``out``) or, with ``folder``, a folder (``out_dir``) to write to."""
+    if folder:
+        return click.option(
+            "--out", "out_dir", type=GivenPath(file_okay=False), default=None, help=help_text
+        )
+    return click.option("--out", type=GivenPath(dir_okay=False), default=None, help=help_text)
+
+
 workdir_option = click.option(
     "--workdir",
     type=GivenPath(file_okay=False, path_type=Path),
@@ -32,18 +41,6 @@ workdir_option = click.option(
     show_default=True,
     help="Work directory with cities/ and runs/ (env UAVTL_WORKDIR).",
 )
-
-
-RESUME_KEEPS = ("name", "resume", "force", "device", "quiet", "workdir")
-
-
-def refuse_options_on_resume(what: str) -> None:
-    """``--resume`` continues a run with its stored config, so any option that would set
-    something else is refused rather than ignored."""
-    ctx = click.get_current_context()
-    given = options_given([p.name for p in ctx.command.params if p.name not in RESUME_KEEPS])
-    if given:
-        raise BadInputError(f"--resume continues {what}; drop {', '.join(given)}")
 
 
 def options_given(names) -> list[str]:

@@ -7,8 +7,14 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.city_commands import city_options, load_city
-from uavtl_cli.cli.common import GivenPath, check_png_target, check_writable, console, options_given
+from uavtl_cli.cli.city_commands import city_options, load_city, validity_table
+from uavtl_cli.cli.common import (
+    check_png_target,
+    check_writable,
+    console,
+    options_given,
+    out_option,
+)
 from uavtl_cli.config.schema import MAX_EVAL_EPISODES, MAX_FAILURE_BUDGET
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.load import CHECKPOINTS
@@ -81,13 +87,7 @@ def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> 
     default=None,
     help="Seed of the fixed starts. [default: the scenario's]",
 )
-@click.option(
-    "--out",
-    "out_dir",
-    type=GivenPath(file_okay=False),
-    default=None,
-    help="Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].",
-)
+@out_option("Folder for eval.json/csv/md/tex [default: WORKDIR/eval/...].", folder=True)
 @click.option(
     "--checkpoint",
     type=click.Choice(CHECKPOINTS),
@@ -96,20 +96,10 @@ def results_folder_name(names: list[str] | tuple[str, ...], limit: int = 80) -> 
     help="With runs: the final weights, or those that scored best on the selection starts "
     "(checkpoints/best.pt).",
 )
+# The spelling before `uavtl compare`, kept hidden for one release.
+@click.option("--compare", nargs=2, metavar="TL_RUN SCRATCH_RUN", default=None, hidden=True)
 @click.option(
-    "--compare",
-    nargs=2,
-    metavar="TL_RUN SCRATCH_RUN",
-    default=None,
-    help="Transfer metrics of a transferred run against a scratch run, from their logs; "
-    "writes compare.json/csv/md/tex.",
-)
-@click.option(
-    "--threshold",
-    type=click.FloatRange(min=0, max=1, min_open=True),
-    default=None,
-    help="With --compare: time-to-threshold level as a fraction of the scratch run's final "
-    "success. [default: 0.9]",
+    "--threshold", type=click.FloatRange(min=0, max=1, min_open=True), default=None, hidden=True
 )
 def eval_command(
     env,
@@ -138,19 +128,19 @@ def eval_command(
     the oracle, greedy and random yardsticks of that city and band. With neither --policy nor --run,
     every run in the work directory is evaluated that way (or, when there are none, the three
     yardsticks); a run that cannot be loaded yet (no checkpoint) or is damaged is skipped with a
-    warning. --compare TL_RUN SCRATCH_RUN rolls nothing out: it computes the transfer metrics of two
-    runs from their logs (docs/transfer-metrics.md) and writes compare.json/csv/md/tex.
+    warning. The transfer metrics of two runs are `uavtl compare`.
 
     \b
     Examples:
       uavtl eval --policy oracle --policy greedy --policy random --env highrise --band sub6
       uavtl eval --run run1 --episodes 500
       uavtl eval --episodes 500
-      uavtl eval --compare tl-run scratch-run --threshold 0.9
     """
     if compare or threshold is not None:
         _check_compare_options(compare)
-        _compare(Path(workdir), compare, 0.9 if threshold is None else threshold, out_dir)
+        from uavtl_cli.cli.compare_commands import compare_and_report
+
+        compare_and_report(Path(workdir), compare, 0.9 if threshold is None else threshold, out_dir)
         return
     from uavtl_cli.evaluation.tables import rich_table, write_tables
     from uavtl_cli.policies import YARDSTICKS
@@ -225,24 +215,6 @@ def _check_compare_options(compare) -> None:
     )
     if given:
         raise BadInputError(f"--compare cannot be combined with {', '.join(given)}")
-
-
-def _compare(workdir: Path, names: tuple[str, str], threshold: float, out_dir) -> None:
-    from uavtl_cli.evaluation.transfer_metrics import (
-        compare_runs,
-        rich_compare_table,
-        write_compare_tables,
-    )
-    from uavtl_cli.training.load import find_run
-
-    tl, scratch = (find_run(workdir, name) for name in names)
-    row = compare_runs(tl, scratch, threshold)  # no rollouts: checking --out first saves nothing
-    out = Path(out_dir) if out_dir else workdir / "eval" / results_folder_name(names)
-    paths = write_compare_tables(row, out)
-    for warning in row["warnings"]:
-        click.echo(f"warning: {warning}", err=True)
-    console().print(rich_compare_table(row))
-    console().print(f"wrote {', '.join(p.name for p in paths)} to {out}")
 
 
 def _eval_yardsticks(
@@ -335,36 +307,6 @@ def _eval_runs(
     return rows
 
 
-def validity_table(city, results: list[dict]):
-    from rich.table import Table
-
-    table = Table(title=f"{city.cfg['name']}: scenario validity")
-    for col in (
-        "band",
-        "oracle",
-        "greedy",
-        "greedy/oracle",
-        "failure share",
-        "bands differ",
-        "checks",
-    ):
-        table.add_column(col, justify="left" if col in ("band", "checks") else "right")
-    for r in results:
-        failed = [k for k, ok in r["checks"].items() if not ok]
-        verdict = "all pass" if not failed else "FAIL: " + "; ".join(failed)
-        differ = "-" if r["bands_differ"] is None else f"{r['bands_differ']:.3f}"
-        table.add_row(
-            r["band"],
-            f"{r['oracle_success']:.3f}",
-            f"{r['greedy_success']:.3f}",
-            f"{r['greedy_over_oracle']:.3f}",
-            f"{r['failure_share']:.3f}",
-            differ,
-            verdict,
-        )
-    return table
-
-
 @click.command("check-city")
 @city_options
 @map_option
@@ -404,12 +346,7 @@ def check_city(env, scenario_file, seed, samples, cell_size, workdir, map_file):
     help="How many of the evaluation starts to draw.",
 )
 @d_th_option
-@click.option(
-    "--out",
-    type=GivenPath(dir_okay=False),
-    default=None,
-    help="PNG [default: WORKDIR/plots/ENV-BAND-POLICY-paths.png].",
-)
+@out_option("PNG [default: WORKDIR/plots/ENV-BAND-POLICY-paths.png].")
 def plot_paths(
     env,
     scenario_file,

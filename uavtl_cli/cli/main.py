@@ -93,13 +93,15 @@ def cli() -> None:
 
 def _register() -> None:
     from uavtl_cli.cli.city_commands import build_city, plot_city
+    from uavtl_cli.cli.compare_commands import compare
     from uavtl_cli.cli.eval_commands import check_city, eval_command, plot_paths
     from uavtl_cli.cli.report_commands import report
     from uavtl_cli.cli.reproduce_commands import reproduce
     from uavtl_cli.cli.train_commands import train
     from uavtl_cli.cli.transfer_commands import transfer
 
-    for command in (build_city, plot_city, check_city, train, transfer, eval_command, plot_paths):
+    commands = (build_city, plot_city, check_city, train, transfer, eval_command, compare)
+    for command in (*commands, plot_paths):
         cli.add_command(command)
     cli.add_command(report)
     cli.add_command(reproduce)

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, refuse_options_on_resume, workdir_option
+from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.resume_check import (
+    config_file_differences,
+    differ,
+    refuse_changed_options,
+    scenario_differences,
+)
 from uavtl_cli.training.api import (
     prepare_run,
     resolve_device,
@@ -98,7 +104,10 @@ def train(
     device = resolve_device(device)
     run = prepare_run(Path(workdir), name, resume, force)
     if resume:
-        refuse_options_on_resume(f"run '{run.name}' with its stored config")
+        stored = run.read_config()
+        refuse_changed_options(
+            f"run '{run.name}' with its stored config", _stored_differences(stored)
+        )
         row = resume_training(run, device, quiet)
     else:
         scenario_cfg = load_scenario(env, scenario_file)
@@ -109,3 +118,32 @@ def train(
     if row is not None:
         console().print(rich_table([row], f"{run.name}: final evaluation"))
         console().print(f"run folder {run.root}")
+
+
+def _stored_differences(stored: dict):
+    """How each ``train`` option differs from a stored run (for ``--resume``)."""
+    from uavtl_cli.config.scenario import load_scenario, with_overrides
+
+    training = stored["training"]
+    plain = {
+        "band": stored["band"],
+        "algo": training["algo"],
+        "env": stored.get("env"),
+        "episodes": training["episodes"],
+        "seed": training["seed"],
+        "d_th": stored["scenario"]["mission"]["failure_budget"],
+    }
+
+    def differences(name: str, value) -> list[str] | None:
+        if name in plain:
+            return differ(plain[name], value)
+        if name == "config_file":
+            return config_file_differences(value, training)
+        if name == "scenario_file":
+            given = load_scenario(None, value)
+            budget = stored["scenario"]["mission"]["failure_budget"]
+            given = with_overrides(given, {"mission.failure_budget": budget})
+            return scenario_differences(given, stored["scenario"])
+        return None
+
+    return differences

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, refuse_options_on_resume, workdir_option
+from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.resume_check import (
+    config_file_differences,
+    differ,
+    refuse_changed_options,
+    scenario_differences,
+)
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.training.api import prepare_run, read_config_file, resolve_device
 from uavtl_cli.training.load import CHECKPOINTS
@@ -156,7 +162,7 @@ def transfer(
       uavtl transfer --teacher run1
       uavtl transfer --teacher run1 --name tl-noadvice --no-advice
       uavtl transfer --teacher run1 --name tl-ft --config finetune.yaml
-      uavtl eval --compare run2 mmwave-scratch
+      uavtl compare run2 mmwave-scratch
     """
     from uavtl_cli.config.scenario import load_scenario
     from uavtl_cli.evaluation.tables import rich_table
@@ -171,8 +177,10 @@ def transfer(
     workdir = Path(workdir)
     if resume:
         run = prepare_run(workdir, name, resume, force)
-        stored_transfer_config(run)  # a plain run first: what to do instead, not what to drop
-        refuse_options_on_resume("the run with its stored config and teacher")
+        stored = stored_transfer_config(run)  # a plain run: say what to do instead
+        refuse_changed_options(
+            "the run with its stored config and teacher", _stored_differences(stored)
+        )
         row = resume_transfer(run, resolve_device(device), quiet)
     else:
         if teacher is None:
@@ -225,3 +233,39 @@ def transfer(
     if row is not None:
         console().print(rich_table([row], f"{run.name}: final evaluation"))
         console().print(f"run folder {run.root}")
+
+
+def _stored_differences(stored: dict):
+    """How each ``transfer`` option differs from a stored transfer run (for ``--resume``)."""
+    from uavtl_cli.config.scenario import load_scenario
+
+    training, options = stored["training"], stored["transfer"]
+    plain = {
+        "teacher": options["teacher"],
+        "band": stored["band"],
+        "episodes": training["episodes"],
+        "seed": training["seed"],
+        "env": stored.get("env"),
+        "learner_epsilon": training["dueling"]["epsilon_start"],
+        **{k: options[k] for k in ("noise_std", "theta_m", "prefill_episodes")},
+        **{k: options[k] for k in ("advice_episodes", "policy_temperature", "teacher_checkpoint")},
+    }
+    switched_off = {  # flag -> the stored option it turns off
+        "no_weights": "weights",
+        "no_advice": "advice",
+        "no_prefill": "prefill",
+        "learner_only": "teacher_transitions",
+    }
+
+    def differences(name: str, value) -> list[str] | None:
+        if name in plain:
+            return differ(plain[name], value)
+        if name in switched_off:
+            return differ(not options[switched_off[name]], value)
+        if name == "config_file":
+            return config_file_differences(value, training)
+        if name == "scenario_file":
+            return scenario_differences(load_scenario(None, value), stored["scenario"])
+        return None
+
+    return differences

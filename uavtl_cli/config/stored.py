@@ -15,6 +15,7 @@ from uavtl_cli.config.first_run_keys import SCENARIO_KEYS, TRAINING_KEYS
 from uavtl_cli.config.scenario import resolve
 from uavtl_cli.config.schema import SCHEMA, Field, Schema
 from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
+from uavtl_cli.config.transfer_options import check_transfer_numbers
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.io import is_safe_name
 
@@ -74,8 +75,6 @@ def stored_value_problem(config: dict[str, Any]) -> str | None:
         resolve(_known_part(SCHEMA, scenario), "scenario")
         resolve_training(_known_part(TRAIN_SCHEMA, training), "training")
         if "transfer" in config:
-            from uavtl_cli.transfer.api import check_transfer_numbers  # imports training
-
             check_transfer_numbers(config["transfer"])
     except BadInputError as exc:
         return str(exc)
@@ -92,7 +91,7 @@ _TRANSFER_FLAGS = ("weights", "advice", "prefill", "teacher_transitions")
 
 def _transfer_problem(transfer: dict[str, Any]) -> str | None:
     """What is wrong with a transfer section's names and switches (its numbers are checked
-    with the command line's: ``transfer.api.check_transfer_numbers``)."""
+    with the command line's: ``config.transfer_options.check_transfer_numbers``)."""
     if not is_safe_name(transfer.get("teacher")):
         return "transfer.teacher is not a run name"
     for key, choices in _TRANSFER_CHOICES.items():

@@ -3,6 +3,7 @@
 Each table is a list of flat rows (numbers stay numbers: ``X_mean`` and ``X_sd``), written by
 report/formats.py as JSON (``{"rows": [...]}``), CSV, Markdown and LaTeX (booktabs); the
 Markdown and LaTeX cells show ``mean ± SD`` over seeds (the mean alone for a single seed).
+(One module past 400 lines: the three tables share their grouping and pairing rules.)
 """
 
 from __future__ import annotations
@@ -158,9 +159,9 @@ def transfer_rows(
         raise Skip("no transfer runs")
     if compare is None:
         try:
-            from uavtl_cli.evaluation.transfer_metrics import compare_runs as compare
+            from uavtl_cli.transfer.metrics import compare_runs as compare
         except ImportError as exc:
-            raise Skip(f"uavtl_cli.evaluation.transfer_metrics is not available ({exc})") from None
+            raise Skip(f"uavtl_cli.transfer.metrics is not available ({exc})") from None
     pairs = []
     for t in sorted(transfers, key=lambda r: r.name):
         scratch = _scratch_for(t, runs)

@@ -12,16 +12,8 @@ import signal
 from pathlib import Path
 
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.machine import usable_cores
 from uavtl_cli.reproduce.jobs import KINDS, Executor, Job, Outcome, one_thread_env, run_job
-
-
-def machine_cores() -> int:
-    """The cores this process may use (the affinity mask, not the host's count)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
-
 
 # -- local process pool ---------------------------------------------------------------------
 
@@ -77,7 +69,7 @@ class LocalBackend:
     inline_kinds = frozenset({"city"})
 
     def __init__(self, workers: int | None = None):
-        self.capacity = workers or machine_cores()
+        self.capacity = workers or usable_cores()
         if self.capacity < 1:
             raise BadInputError("--workers must be >= 1")
         self._workers: list[_Worker] = []
@@ -183,7 +175,7 @@ class RayBackend:
         self.workers, self.address = workers, address
         # a local instance shares this machine's compile caches: build and warm them here first
         self.inline_kinds = frozenset() if address else frozenset({"city"})
-        self.capacity = workers or machine_cores()
+        self.capacity = workers or usable_cores()
         self._refs: dict = {}
         self._owns = False
 

@@ -4,7 +4,8 @@ A job is a pure function of its resolved config and its output folder (plus the 
 ``execute(job, workdir)`` looks at what the folder already holds and finishes it (a run with a
 checkpoint is resumed, a run folder without one is restarted, a finished one is left alone), so
 a sweep can be killed at any moment and run again. Jobs are plain data, so they travel to
-worker processes and Ray tasks unchanged.
+worker processes and Ray tasks unchanged. (One module past 400 lines: each job kind's
+execution sits beside the others, so that their resume rules read as one table.)
 """
 
 from __future__ import annotations

@@ -234,16 +234,8 @@ class UAVPathVectorEnv(VectorEnv):
         self._state = (b.start[:, 0], b.start[:, 1], b.offset, b.steps, b.failures, b.done)
         self._state += (b.reached_goal,)
         self._step_const = (*b._const, self._fn, self._states)
-        self._map_args = (
-            w.area_m,
-            w.cell_size_m,
-            w.failure,
-            w.no_fly,
-            w.goal_m[0],
-            w.goal_m[1],
-            w.goal_half_width_m,
-            w.step_m,
-        )
+        # the map's part of the batch's kernel arguments (area .. goal half width), then the step
+        self._map_args = (*b._const[2:9], w.step_m)
 
     def _seed(self, seed: int | list[int | None] | None, mask: np.ndarray) -> None:
         """One generator per sub-env: ``seed + i`` for an int, a list's i-th entry, or (None,

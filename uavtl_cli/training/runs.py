@@ -121,7 +121,7 @@ class RunDir:
 
     def read_final_eval(self) -> dict | None:
         """The final evaluation's row, or None while the run has none; a damaged file is bad
-        input (one message for every reader: eval --compare, report, reproduce)."""
+        input (one message for every reader: compare, report, reproduce)."""
         if not self.final_eval.is_file():
             return None
         try:
