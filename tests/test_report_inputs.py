@@ -52,32 +52,6 @@ def test_a_transfer_pairs_with_the_next_scratch_run_when_the_first_cannot_be_rea
     assert any(f"a-{scratch}" in n for n in notes), notes
 
 
-def test_a_probe_run_is_a_variant_of_its_own_not_a_full_transfer(fixture, tmp_path):
-    """A run that a benchmark's probe changed (``benchmarks/transfer_parts.py`` resets
-    networks) says so in its config; the report gave it the full transfer's label, so figure 5
-    and the transfer table pooled it with the real transfers."""
-    import yaml
-
-    work, runs = fixture
-    mine = tmp_path / "w"
-    shutil.copytree(work / "runs", mine / "runs")
-    t = next(r for r in runs if r.kind == "transfer" and r.ablation == "full")
-    probe = mine / "runs" / f"zz-probe-{t.name}"
-    shutil.copytree(mine / "runs" / t.name, probe)
-    config = yaml.safe_load((probe / "config.yaml").read_text())
-    config["probe"] = "transfer_parts, fresh q_d,q_d2, stopped at 1000"
-    (probe / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    infos, _, notes = collect_runs([mine])
-    by_name = {i.run.name: i for i in infos}
-    assert by_name[t.name].ablation == "full"
-    assert by_name[probe.name].ablation == "probe: transfer_parts, fresh q_d,q_d2, stopped at 1000"
-    _, summary = transfer_rows(infos, notes)
-    rows = [r for r in summary if r["env"] == t.env and r["algo"] == t.algo]
-    full = next(r for r in rows if r["ablation"] == "full")
-    assert probe.name not in full["runs"] and t.name in full["runs"]
-    assert any(probe.name in r["runs"] for r in rows if r["ablation"].startswith("probe"))
-
-
 def test_runs_of_different_configurations_or_a_repeated_seed_are_flagged(fixture, tmp_path):
     """The report averages a group's runs as seeds of one configuration. A teacher of another
     configuration (benchmarks/paper_settings.yaml beside the default) or a second run of the

@@ -157,17 +157,13 @@ def read_csv_columns(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def _ablation_label(transfer: dict, probe: object = None) -> str:
+def _ablation_label(transfer: dict) -> str:
     """The run's variant: "full", or what it switched off. Advice limited to the first N
-    episodes is a variant of its own ("advice N"), never summed with the full transfer; so is
-    a run that a benchmark's probe changed (its config's ``probe`` says how, for example
-    ``benchmarks/transfer_parts.py`` resetting networks)."""
+    episodes is a variant of its own ("advice N"), never summed with the full transfer."""
     off = [f"no {opt}" for opt in TRANSFER_OPTIONS if transfer.get(opt, True) is False]
     until = transfer.get("advice_episodes")
     if until is not None and transfer.get("advice", True) is not False:
         off.append(f"advice {until}")
-    if probe is not None:
-        off.append(f"probe: {probe}")
     return FULL if not off else ", ".join(off)
 
 
@@ -216,7 +212,7 @@ def read_run(path: Path) -> RunInfo:
         d_th=int(scenario.get("mission", {}).get("failure_budget", 10)),
         teacher=(transfer or {}).get("teacher"),
         teacher_algo=(transfer or {}).get("teacher_algo"),
-        ablation=_ablation_label(transfer, config.get("probe")) if transfer else NO_ABLATION,
+        ablation=_ablation_label(transfer) if transfer else NO_ABLATION,
         transfer=transfer,
         scenario=scenario,
         final=final,
