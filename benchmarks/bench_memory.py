@@ -1,6 +1,7 @@
 """Known-space memory C speed: is_known per query and add with LFU eviction per call.
 
-    python benchmarks/bench_memory.py [--theta 20] [--area 1000]
+    python benchmarks/bench_memory.py [--theta 20] [--area 1000] [--sizes 200000,9000]
+        [--queries 100000]
 
 Random states fill a memory in a 1000 m x 1000 m square: 200,000 (the capacity; with Theta = 20 m
 about 80 states per grid cell, the dense worst case) and 9,000 (the paper's prefill size). Each
@@ -44,6 +45,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--theta", type=float, default=20.0)
     ap.add_argument("--area", type=float, default=1000.0)
+    ap.add_argument("--sizes", default="200000,9000", help="memory sizes, comma-separated")
+    ap.add_argument("--queries", type=int, default=100_000, help="is_known calls (adds: half)")
     args = ap.parse_args()
 
     from _common import machine, peak_rss_mib
@@ -53,7 +56,7 @@ def main() -> None:
     print(f"machine: {machine()}; Theta {args.theta:g} m, area {args.area:g} m square")
     rng = np.random.default_rng(0)
     theta2 = args.theta**2
-    for n in (200_000, 9_000):
+    for n in (int(v) for v in args.sizes.split(",")):
         mem = KnownSpaceMemory(capacity=n, theta_m=args.theta)
         fill = rng.uniform(0.0, args.area, (n, 2))
         mem.add(fill[0])  # compile / load cache
@@ -62,17 +65,17 @@ def main() -> None:
         for p in fill[1:]:
             mem.add(p)
         t_fill = (time.perf_counter() - t0) / (n - 1) * 1e6
-        queries = list(rng.uniform(0.0, args.area, (100_000, 2)))
+        queries = list(rng.uniform(0.0, args.area, (args.queries, 2)))
         q_us = per_call_us(mem.is_known, queries)
         hit = float(np.mean(mem.known_mask(np.array(queries))))
         pts = mem.points()
-        k_ref = 200 if n > 50_000 else 2000
+        k_ref = min(200 if n > 50_000 else 2000, args.queries)
         ref_us = per_call_us(partial(brute_is_known, pts, theta2=theta2), queries[:k_ref])
         batch = np.array(queries)
         t0 = time.perf_counter()
         mem.known_mask(batch)
         mask_us = (time.perf_counter() - t0) / len(batch) * 1e6
-        new = list(rng.uniform(0.0, args.area, (50_000, 2)))
+        new = list(rng.uniform(0.0, args.area, (max(args.queries // 2, 1), 2)))
         add_us = per_call_us(mem.add, new)  # full: every call evicts
         st = mem.state_dict()
         counts, serials = st["counts"], st["serials"]

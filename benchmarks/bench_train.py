@@ -2,6 +2,7 @@
 where the time goes, and peak memory.
 
     python benchmarks/bench_train.py [--env highrise] [--updates 300] [--profile] [--threads 1]
+        [--replay 5000] [--samples J] [--init-steps N]
 
 Target (docs/performance.md): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20
 minutes on this 2-core machine, peak memory <= 2 GiB; "paper-setting" is
@@ -33,6 +34,13 @@ def main() -> None:
     ap.add_argument("--workdir", default="uavtl-work")
     ap.add_argument("--profile", action="store_true")
     ap.add_argument(
+        "--replay", type=int, default=5000, help="transitions in each agent's replay before timing"
+    )
+    ap.add_argument("--samples", type=int, help="J of the map build [default: the scenario's]")
+    ap.add_argument(
+        "--init-steps", type=int, help="robust.init_steps of the robust variants (a quick look)"
+    )
+    ap.add_argument(
         "--threads",
         type=int,
         default=1,
@@ -48,7 +56,7 @@ def main() -> None:
 
     torch.set_num_threads(args.threads)
     torch.set_flush_denormal(True)
-    world = load_world(args.env, "sub6", workdir=args.workdir)
+    world = load_world(args.env, "sub6", workdir=args.workdir, samples=args.samples)
     print(f"machine: {machine()}, torch {torch.__version__} ({args.threads} thread(s))")
 
     net = torch.nn.Sequential(
@@ -90,8 +98,12 @@ def main() -> None:
         ("robust, paper", {**paper_settings(), "algo": "robust", "policy_process": True}),
         ("dueling", {"algo": "dueling"}),
     )
+    if args.init_steps is not None:
+        variants = tuple((label, with_init_steps(cfg, args.init_steps)) for label, cfg in variants)
     trainers = {
-        label: filled_trainer(world, resolve_training({**cfg, "torch_threads": args.threads}))
+        label: filled_trainer(
+            world, resolve_training({**cfg, "torch_threads": args.threads}), args.replay
+        )
         for label, cfg in variants
     }
     agents = {label: trainer.agent for label, trainer in trainers.items()}
@@ -179,10 +191,17 @@ def paper_settings() -> dict:
     return yaml.safe_load((Path(__file__).resolve().parent / "paper_settings.yaml").read_text())
 
 
-def filled_trainer(world, cfg: dict):
-    """A ``Trainer`` (its folder is never written) whose agent's replay holds 5000 real
-    transitions of its behaviour policy, stored by the training loop's own episodes, warmed up
-    by 20 updates."""
+def with_init_steps(cfg: dict, steps: int) -> dict:
+    """``cfg`` with ``robust.init_steps`` set, for a robust variant (a dueling one as it is)."""
+    if cfg.get("algo") != "robust":
+        return cfg
+    return {**cfg, "robust": {**cfg.get("robust", {}), "init_steps": steps}}
+
+
+def filled_trainer(world, cfg: dict, transitions: int = 5000):
+    """A ``Trainer`` (its folder is never written) whose agent's replay holds ``transitions``
+    real transitions of its behaviour policy, stored by the training loop's own episodes, warmed
+    up by 20 updates."""
     from uavtl_cli.sim.core import UAVBatch
     from uavtl_cli.training.curriculum import resolve_long_starts
     from uavtl_cli.training.loop import Trainer
@@ -192,7 +211,7 @@ def filled_trainer(world, cfg: dict):
     unused = RunDir(Path(tempfile.gettempdir()) / "uavtl-bench-unused-run")
     trainer = Trainer(unused, {**cfg, "learning_starts": 10**9}, world, {"episodes": 40, "seed": 1})
     agent, batch = trainer.agent, UAVBatch(world, 1)
-    while agent.replay.size < 5000:
+    while agent.replay.size < transitions:
         trainer.run_episode(batch)
         agent.end_episode()
     agent.cfg = trainer.cfg = cfg  # learning from here on

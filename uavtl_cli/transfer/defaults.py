@@ -3,8 +3,8 @@ import."""
 
 # noise_std: the paper says 0.1 per parameter, which erases a trained teacher's policy. The dueling
 # Q network's action gaps are small, so even 0.01 halves its jumpstart
-# (benchmarks/transfer_noise.py, 5000-episode highrise teachers at mmWave, normalised: dueling
-# 0.626 bare, 0.631 with 0.001, 0.384 with 0.01; robust 0.501 for any sigma <= 0.01).
+# (docs/experiments/transfer-noise.md, 5000-episode highrise teachers at mmWave, normalised:
+# dueling 0.626 bare, 0.631 with 0.001, 0.384 with 0.01; robust 0.501 for any sigma <= 0.01).
 # 0.001 keeps both teachers' policies.
 DEFAULT_TRANSFER = {
     "noise_std": 0.001,
@@ -22,9 +22,9 @@ DEFAULT_TRANSFER = {
 
 # A robust learner's transferred policy starts softened to logits / T (weights.py): with T = 10
 # it draws its actions about as spread as a scratch learner's distance-seeking start (entropy
-# 1.16-1.23 against 1.17 nats, benchmarks/policy_entropy.py) while its greedy policy stays the
-# teacher's. Without it the urban learner stayed locked into the teacher's routes where mmWave
-# breaks the budget (0.048 violations to the end against scratch's 0.000, docs/results.md).
+# 1.16-1.23 against 1.17 nats, docs/experiments/policy-temperature.md) while its greedy policy
+# stays the teacher's. Without it the urban learner stayed locked into the teacher's routes where
+# mmWave breaks the budget (0.048 violations to the end against scratch's 0.000, docs/results.md).
 ROBUST_POLICY_TEMPERATURE = 10.0
 
 
