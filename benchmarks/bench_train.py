@@ -6,7 +6,7 @@ where the time goes, and peak memory.
 
 Target (docs/performance.md): a paper-setting robust DDQN run at sub6 (5000 episodes) in <= 20
 minutes on this 2-core machine, peak memory <= 2 GiB; "paper-setting" is
-benchmarks/paper_settings.yaml (the paper's Q widths, one Q_D, uncut targets, uniform starts), which
+benchmarks/paper_networks.yaml (the paper's Q widths, one Q_D, uncut targets, uniform starts), which
 the default exceeds. The reference is one Adam update of a plain 512-256-128-128 MLP on a batch of
 32, in the same process.
 """
@@ -94,8 +94,8 @@ def main() -> None:
         # Q_C's targets uncut (robust.cost_trace_cut, the default 0.5 since 2026-12-23)
         ("robust, uncut", {"algo": "robust", "robust": {"cost_trace_cut": None}, **off}),
         # the training-time target's configuration: the paper's Q widths, one Q_D, uncut targets,
-        # uniform starts (benchmarks/paper_settings.yaml), with the policy process like the default
-        ("robust, paper", {**paper_settings(), "algo": "robust", "policy_process": True}),
+        # uniform starts (benchmarks/paper_networks.yaml), with the policy process like the default
+        ("robust, paper", {**paper_networks(), "algo": "robust", "policy_process": True}),
         ("dueling", {"algo": "dueling"}),
     )
     if args.init_steps is not None:
@@ -184,11 +184,11 @@ def main() -> None:
     print(f"peak RSS {peak_rss_mib():.0f} MiB")
 
 
-def paper_settings() -> dict:
-    """The keys of benchmarks/paper_settings.yaml, the timing target's configuration."""
+def paper_networks() -> dict:
+    """The keys of benchmarks/paper_networks.yaml, the timing target's configuration."""
     import yaml
 
-    return yaml.safe_load((Path(__file__).resolve().parent / "paper_settings.yaml").read_text())
+    return yaml.safe_load((Path(__file__).resolve().parent / "paper_networks.yaml").read_text())
 
 
 def with_init_steps(cfg: dict, steps: int) -> dict:

@@ -320,8 +320,8 @@ def _lattice_moves_to_goal(world, pos_m):
     return out
 
 
-def test_paper_settings_config_builds_the_papers_networks_and_starts():
-    """benchmarks/paper_settings.yaml, the configuration the training-time target is measured
+def test_paper_networks_config_builds_the_papers_networks_and_starts():
+    """benchmarks/paper_networks.yaml, the configuration the training-time target is measured
     on, must give the paper's computation per step: Q_C and one Q_D of 64-64-32, Q_C's targets
     uncut, uniform training starts; each of these differs from the shipped default, so a
     changed default cannot silently turn the timed run into the default's."""
@@ -329,7 +329,7 @@ def test_paper_settings_config_builds_the_papers_networks_and_starts():
 
     import yaml
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "paper_settings.yaml"
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "paper_networks.yaml"
     paper = resolve_training({**yaml.safe_load(path.read_text()), "algo": "robust"})
     default = resolve_training({"algo": "robust"})
     for key in ("q_hidden", "twin_constraint", "cost_trace_cut"):

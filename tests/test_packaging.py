@@ -1,4 +1,5 @@
-"""The wheel ships every subpackage and the scenarios (pyproject lists packages explicitly)."""
+"""The wheel ships every subpackage, the scenarios and the learner presets (pyproject lists
+packages explicitly)."""
 
 from __future__ import annotations
 
@@ -34,3 +35,14 @@ def test_scenarios_are_package_data():
         "highrise",
         "snarm_2km",
     }
+
+
+def test_learner_presets_are_package_data():
+    from uavtl_cli.config.presets import preset_names
+
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "uavtl_cli.presets" in data["packages"]
+    assert data["package-data"]["uavtl_cli.presets"] == ["*.yaml"]
+    shipped = {p.stem for p in (ROOT / "uavtl_cli" / "presets").glob("*.yaml")}
+    assert shipped >= {"paper", "tuned"}
+    assert set(preset_names()) == shipped  # read through importlib.resources, as installed

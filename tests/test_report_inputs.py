@@ -54,7 +54,7 @@ def test_a_transfer_pairs_with_the_next_scratch_run_when_the_first_cannot_be_rea
 
 def test_runs_of_different_configurations_or_a_repeated_seed_are_flagged(fixture, tmp_path):
     """The report averages a group's runs as seeds of one configuration. A teacher of another
-    configuration (benchmarks/paper_settings.yaml beside the default) or a second run of the
+    configuration (benchmarks/paper_networks.yaml beside the default) or a second run of the
     same seed, in the same work directory, was averaged in silence."""
     import yaml
 

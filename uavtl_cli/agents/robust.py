@@ -21,8 +21,8 @@ cost; docs/training.md has the measurements).
 
 Target copies: the policy every 5 episodes, Q_C and Q_D every 25 episodes (the paper's
 periods). The policy starts distance-seeking: it is fitted to pi(a|s) ~ exp(-|q'_a - q_F| / T)
-before training (the paper fits the inverse distance; the temperature makes it a distribution
-that still explores).
+before training (``robust.init: distance``; the paper fits the inverse distance, which
+``robust.init: paper`` does: ``initial_fits.py``).
 
 Acting ahead: inside an episode the update that a step triggers computes pi_hat(.|s_{t+1})
 before its own policy step, and draws the next update's minibatch at its end, so the policy
@@ -40,7 +40,7 @@ import torch
 
 from uavtl_cli.agents.base import Agent
 from uavtl_cli.agents.cost_prior import FreeSpacePrior
-from uavtl_cli.agents.initial_fits import fit_distance_seeking
+from uavtl_cli.agents.initial_fits import fit_initial_policy
 from uavtl_cli.agents.networks import (
     PolicyNetwork,
     QNetwork,
@@ -101,7 +101,7 @@ class RobustDDQN(PolicyProcessMixin, Agent):
         self.act_cache: tuple[np.ndarray, torch.Tensor | None] | None = None
         self.policy_loss = float("nan")  # the latest in-process distillation loss
         if rc["init_steps"] > 0:
-            fit_distance_seeking(self, rc["init_steps"], rc["init_temperature_m"])
+            fit_initial_policy(self, rc["init"], rc["init_steps"], rc["init_temperature_m"])
         if self.twin_constraint:
             # Made last, so that a run without it draws every other weight as before.
             self.q_d2 = QNetwork(self.obs_dim, self.n_actions, rc["q_hidden"], octaves).to(

@@ -43,6 +43,19 @@ workdir_option = click.option(
 )
 
 
+def learner_option(what: str):
+    """``--learner NAME``: a shipped learner preset (``uavtl_cli/presets/``)."""
+    from uavtl_cli.config.presets import preset_names
+
+    return click.option(
+        "--learner",
+        default=None,
+        metavar="NAME",
+        help=f"Learner preset ({', '.join(preset_names())}): paper = the paper's "
+        f"hyper-parameters, tuned = the default; {what} (docs/training.md).",
+    )
+
+
 def options_given(names) -> list[str]:
     """The options among ``names`` (parameter names) that the user set, on the command line
     or from the environment, as their flags: for refusing options that would be ignored."""

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.common import console, learner_option, workdir_option
 from uavtl_cli.errors import UavtlError
 from uavtl_cli.reproduce.profiles import PROFILES
 
@@ -66,10 +66,31 @@ def _envs(ctx, param, value: str | None) -> list[str] | None:
     metavar="ADDR",
     help="Ray cluster to join [default: start a local Ray instance].",
 )
+@learner_option("it applies to every run of the grid, --config over it")
+@click.option(
+    "--config",
+    "config_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Training YAML (keys: docs/training.md) for every run of the grid, over --learner; "
+    "each job keeps its own algo, episodes, seed and final_eval_episodes.",
+)
 @click.option("--dry-run", is_flag=True, help="Show the jobs and their states; run nothing.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @workdir_option
-def reproduce(profile, envs, seeds, workers, backend, ray_address, dry_run, quiet, workdir):
+def reproduce(
+    profile,
+    envs,
+    seeds,
+    workers,
+    backend,
+    ray_address,
+    learner,
+    config_file,
+    dry_run,
+    quiet,
+    workdir,
+):
     """Build the cities, train the robust and dueling teachers at sub6, transfer each to mmWave,
     train the scratch baselines at mmWave and the d_th sweep on highrise, write the evaluation
     tables (WORKDIR/eval/reproduce/) and the report (WORKDIR/report/).
@@ -83,18 +104,23 @@ def reproduce(profile, envs, seeds, workers, backend, ray_address, dry_run, quie
       uavtl reproduce                                  # quick profile, all three cities
       uavtl reproduce --profile paper --seeds 3 --workdir paper-work
       uavtl reproduce --envs highrise --workers 2
+      uavtl reproduce --learner paper --workdir paper-settings
       uavtl reproduce --backend ray --ray-address auto
     """
     from uavtl_cli.reproduce.backends import check_address
     from uavtl_cli.reproduce.graph import build_graph, plan
+    from uavtl_cli.reproduce.profiles import get_profile, with_learner
     from uavtl_cli.reproduce.runner import FAILED, SKIPPED, state_table
     from uavtl_cli.reproduce.runner import reproduce as run
+    from uavtl_cli.training.api import learner_data
 
     workdir = Path(workdir)
     check_address(backend, ray_address)
+    if learner is not None or config_file:
+        profile = with_learner(get_profile(profile), learner, learner_data(learner, config_file))
     if dry_run:
         the_plan = plan(build_graph(profile, envs, seeds), workdir)
-        _print_plan(the_plan, profile)
+        _print_plan(the_plan, get_profile(profile).name)
         return
     summary = run(workdir, profile, envs, seeds, workers, backend, ray_address, quiet)
     console().print(state_table(summary))

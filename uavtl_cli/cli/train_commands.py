@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.common import console, learner_option, workdir_option
 from uavtl_cli.cli.resume_check import (
     config_file_differences,
     differ,
@@ -61,8 +61,9 @@ from uavtl_cli.training.api import (
     "config_file",
     type=click.Path(dir_okay=False),
     default=None,
-    help="Training YAML (keys: docs/training.md); flags override it.",
+    help="Training YAML (keys: docs/training.md), over --learner; flags override it.",
 )
+@learner_option("--config and the flags go over it")
 @click.option("--resume", is_flag=True, help="Continue the run --name from its checkpoint.")
 @click.option("--force", is_flag=True, help="Replace an existing run of that name.")
 @click.option(
@@ -80,6 +81,7 @@ def train(
     name,
     d_th,
     config_file,
+    learner,
     resume,
     force,
     device,
@@ -96,6 +98,7 @@ def train(
     Examples:
       uavtl train --band sub6
       uavtl train --band sub6 --algo dueling --env urban --episodes 2000 --name urban-duel
+      uavtl train --band sub6 --learner paper --name paper-teacher
       uavtl train --name run1 --resume
     """
     from uavtl_cli.config.scenario import load_scenario, with_overrides
@@ -113,8 +116,11 @@ def train(
         scenario_cfg = load_scenario(env, scenario_file)
         if d_th is not None:
             scenario_cfg = with_overrides(scenario_cfg, {"mission.failure_budget": d_th})
-        tcfg = training_config(config_file, {"algo": algo, "episodes": episodes, "seed": seed})
-        row = run_training(run, scenario_cfg, tcfg, band, device, quiet, resume=False)
+        flags = {"algo": algo, "episodes": episodes, "seed": seed}
+        tcfg = training_config(config_file, flags, learner)
+        row = run_training(
+            run, scenario_cfg, tcfg, band, device, quiet, resume=False, learner=learner
+        )
     if row is not None:
         console().print(rich_table([row], f"{run.name}: final evaluation"))
         console().print(f"run folder {run.root}")
@@ -127,6 +133,7 @@ def _stored_differences(stored: dict):
     training = stored["training"]
     plain = {
         "band": stored["band"],
+        "learner": stored.get("learner"),
         "algo": training["algo"],
         "env": stored.get("env"),
         "episodes": training["episodes"],

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from uavtl_cli.cli.common import console, workdir_option
+from uavtl_cli.cli.common import console, learner_option, workdir_option
 from uavtl_cli.cli.resume_check import (
     config_file_differences,
     differ,
@@ -14,7 +14,7 @@ from uavtl_cli.cli.resume_check import (
     scenario_differences,
 )
 from uavtl_cli.errors import BadInputError
-from uavtl_cli.training.api import prepare_run, read_config_file, resolve_device
+from uavtl_cli.training.api import learner_data, learner_source, prepare_run, resolve_device
 from uavtl_cli.training.load import CHECKPOINTS
 from uavtl_cli.transfer.defaults import (
     DEFAULT_TRANSFER,
@@ -97,7 +97,11 @@ from uavtl_cli.transfer.defaults import (
     default=None,
     help="YAML of training keys for the learner over the teacher's config (for example "
     "'dueling: {lr: 1e-4}', or 'dueling: {explore_temperature: 0}' for epsilon-greedy "
-    "without Boltzmann draws); keys that shape the networks are refused.",
+    "without Boltzmann draws), over --learner; keys that shape the networks are refused.",
+)
+@learner_option(
+    "its keys go over the teacher's config, --config and the flags over them; a preset that "
+    "would change the teacher's networks is refused"
 )
 @click.option(
     "--teacher-checkpoint",
@@ -141,6 +145,7 @@ def transfer(
     learner_epsilon,
     policy_temperature,
     config_file,
+    learner,
     teacher_checkpoint,
     allow_city_mismatch,
     env,
@@ -162,6 +167,7 @@ def transfer(
       uavtl transfer --teacher run1
       uavtl transfer --teacher run1 --name tl-noadvice --no-advice
       uavtl transfer --teacher run1 --name tl-ft --config finetune.yaml
+      uavtl transfer --teacher paper-teacher --learner paper --noise-std 0.1 --policy-temperature 1
       uavtl compare run2 mmwave-scratch
     """
     from uavtl_cli.config.scenario import load_scenario
@@ -216,8 +222,8 @@ def transfer(
             {"episodes": episodes, "seed": seed},
             topts["weights"],
             epsilon_start=learner_epsilon,
-            config_data=read_config_file(config_file) if config_file else None,
-            config_source=config_file or "learner config",
+            config_data=learner_data(learner, config_file) or None,
+            config_source=learner_source(learner, config_file),
         )
         run = prepare_run(workdir, name, resume, force)
         row = run_transfer(
@@ -229,6 +235,7 @@ def transfer(
             resolve_device(device),
             quiet,
             scenario_cfg=scenario_cfg,
+            learner=learner,
         )
     if row is not None:
         console().print(rich_table([row], f"{run.name}: final evaluation"))
@@ -243,6 +250,7 @@ def _stored_differences(stored: dict):
     plain = {
         "teacher": options["teacher"],
         "band": stored["band"],
+        "learner": stored.get("learner"),
         "episodes": training["episodes"],
         "seed": training["seed"],
         "env": stored.get("env"),

@@ -10,7 +10,9 @@ where they were off, or refused with a one-line error where they were on. Checkp
 Formats of ``config.yaml`` (``format_version``):
 - 1: uavtl up to 0.1.0 (no ``format_version`` key);
 - 2: the research switches measured and not kept are gone, and the Lyapunov slack is named
-  ``slack`` in checkpoints.
+  ``slack`` in checkpoints. Added within format 2 (``ADDED_IN_FORMAT_2``, filled in for a
+  format 2 config made before them too): the top-level ``learner`` (the learner preset's name;
+  null: none named) and ``robust.init``.
 """
 
 from __future__ import annotations
@@ -43,6 +45,12 @@ LEGACY_TRAINING: dict[str, Any] = {
     "dueling.explore_temperature": 0.0,  # epsilon-greedy around the argmax
     "dueling.explore_temperature_fraction": None,
 }
+
+# Keys added while format 2 was current, with the value a run made before them had: filled in
+# for configs of both formats. Top level: ``learner``, the learner preset a run was made with
+# (null: none named, the config as given); training: ``robust.init``.
+ADDED_IN_FORMAT_2: dict[str, Any] = {"learner": None}
+ADDED_IN_FORMAT_2_TRAINING: dict[str, Any] = {"robust.init": "distance"}
 
 # Transfer options added after the first transfer runs, likewise.
 LEGACY_TRANSFER: dict[str, Any] = {
@@ -95,6 +103,10 @@ def migrate(config: dict[str, Any]) -> dict[str, Any]:
         out["training"] = _training_v1_to_v2(out["training"])
         if isinstance(out.get("transfer"), dict):
             out["transfer"] = {**LEGACY_TRANSFER, **out["transfer"]}
+    for key, value in ADDED_IN_FORMAT_2.items():
+        out.setdefault(key, value)
+    if isinstance(out.get("training"), dict):
+        _fill_absent(out["training"], ADDED_IN_FORMAT_2_TRAINING)
     out["format_version"] = FORMAT_VERSION
     return out
 
@@ -110,11 +122,16 @@ def _training_v1_to_v2(training: dict[str, Any]) -> dict[str, Any]:
                 f"the run was trained with {dotted}: {value}, a switch removed after uavtl "
                 f"{LAST_VERSION_WITH_SWITCHES}; use uavtl {LAST_VERSION_WITH_SWITCHES} for it"
             )
-    for dotted, value in LEGACY_TRAINING.items():
+    _fill_absent(training, LEGACY_TRAINING)
+    return training
+
+
+def _fill_absent(training: dict[str, Any], values: dict[str, Any]) -> None:
+    """Set each dotted key of ``values`` that ``training`` lacks (in sections it has)."""
+    for dotted, value in values.items():
         section, key = _parent(training, dotted)
         if section is not None and key not in section:
             section[key] = value
-    return training
 
 
 def _parent(data: dict[str, Any], dotted: str) -> tuple[dict[str, Any] | None, str]:

@@ -142,10 +142,22 @@ TRAIN_SCHEMA: Schema = {
         ),
         "policy_target_every": Field("int", 5, "episodes between policy target copies", 1),
         "q_target_every": Field("int", 25, "episodes between Q_C/Q_D target copies", 1),
-        "init_temperature_m": Field(
-            "float", 10.0, "distance-seeking init: pi ~ exp(-d(q')/T)", 0.0, exclusive_minimum=True
+        "init": Field(
+            "str",
+            "distance",
+            "the policy's start, fitted for init_steps on random positions before training: "
+            "distance = pi ~ exp(-d(q')/T) (distance-seeking), paper = pi ~ 1/d(q'), the "
+            "paper's inverse distance (appendix A; nearly uniform over the moves)",
+            choices=("distance", "paper"),
         ),
-        "init_steps": Field("int", 400, "supervised steps of the distance-seeking init", 0),
+        "init_temperature_m": Field(
+            "float",
+            10.0,
+            "T of the distance-seeking init (init: distance): pi ~ exp(-d(q')/T)",
+            0.0,
+            exclusive_minimum=True,
+        ),
+        "init_steps": Field("int", 400, "supervised steps of the policy's initial fit", 0),
         "failure_cost": Field(
             "float",
             1.0,

@@ -22,6 +22,8 @@ REPORT_DIR = "report"
 # relative cost of one training episode (robust updates take about twice a dueling update's
 # time, docs/performance.md), to start the longest chains first
 _EPISODE_COST = {"robust": 2.0, "dueling": 1.0}
+# training keys that every job of the grid sets for itself, over a learner preset's
+JOB_KEYS = ("algo", "episodes", "seed", "final_eval_episodes")
 
 
 def default_scenario(env: str) -> dict:
@@ -40,6 +42,7 @@ def build_graph(
 
     ``scenarios`` maps an env name to its resolved scenario (tests use tiny ones); by default the
     shipped scenario of that name is loaded."""
+    from uavtl_cli.config.presets import overlay
     from uavtl_cli.config.scenario import with_overrides
     from uavtl_cli.config.training import resolve_training
     from uavtl_cli.maps.cache import default_map_path
@@ -70,9 +73,13 @@ def build_graph(
         jobs.setdefault(job.id, job)
         return job.id
 
+    learner = {"learner": prof.learner} if prof.learner is not None else {}
+    # each job sets these itself (below), for its teacher and its learner alike
+    learner_keys = {k: v for k, v in plain(prof.learner_keys).items() if k not in JOB_KEYS}
+
     def tcfg(algo: str, episodes: int, seed: int) -> dict:
         data = {
-            **plain(prof.training),
+            **overlay(plain(prof.training), learner_keys),
             "algo": algo,
             "episodes": episodes,
             "seed": seed,
@@ -81,19 +88,27 @@ def build_graph(
         return resolve_training(data, f"profile {prof.name}")
 
     def train_job(name, env, band, scenario, cfg, city_id) -> Job:
-        config = {"env": env, "band": band, "scenario": scenario, "training": cfg}
+        config = {"env": env, "band": band, **learner, "scenario": scenario, "training": cfg}
         cost = cfg["episodes"] * _EPISODE_COST[cfg["algo"]]
         return Job(f"train:{name}", "train", f"runs/{name}", config, (city_id,), cost)
 
     def transfer_job(name, env, scenario, teacher: Job, cfg, off: str | None = None) -> Job:
         options = {**plain(prof.transfer), **({off: False} if off else {})}
-        learner = learner_config(cfg, {}, bool(options.get("weights", True)))
+        # the preset's keys over the teacher's, as `uavtl transfer --learner` applies them
+        learner_cfg = learner_config(
+            cfg,
+            {},
+            bool(options.get("weights", True)),
+            config_data=learner_keys or None,
+            config_source=f"profile {prof.name}: learner keys",
+        )
         config = {
             "env": env,
             "band": "mmwave",
+            **learner,
             "teacher": teacher.name,
             "scenario": scenario,
-            "training": plain(learner),
+            "training": plain(learner_cfg),
             "transfer": options,
         }
         cost = cfg["episodes"] * _EPISODE_COST[cfg["algo"]] * 1.2

@@ -265,7 +265,16 @@ def run_train(job: Job, workdir: Path) -> dict:
         return {"summary": _row_summary(_final_row(root)), "row": _final_row(root)}
     run, resume = _run_dir(job, workdir)
     cfg = job.config
-    row = run_training(run, cfg["scenario"], cfg["training"], cfg["band"], "cpu", True, resume)
+    row = run_training(
+        run,
+        cfg["scenario"],
+        cfg["training"],
+        cfg["band"],
+        "cpu",
+        True,
+        resume,
+        learner=cfg.get("learner"),
+    )
     if row is None:
         raise JobFailed(f"{job.name}: training stopped before the last episode")
     return {"summary": _row_summary(row), "row": row}
@@ -287,7 +296,15 @@ def run_transfer_job(job: Job, workdir: Path) -> dict:
     cfg = job.config
     teacher = RunDir(runs_root(Path(workdir)) / cfg["teacher"])
     row = run_transfer(
-        run, teacher, cfg["training"], cfg["transfer"], cfg["band"], "cpu", True, resume
+        run,
+        teacher,
+        cfg["training"],
+        cfg["transfer"],
+        cfg["band"],
+        "cpu",
+        True,
+        resume,
+        learner=cfg.get("learner"),
     )
     if row is None:
         raise JobFailed(f"{job.name}: transfer stopped before the last episode")

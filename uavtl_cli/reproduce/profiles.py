@@ -7,7 +7,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.transfer.defaults import DEFAULT_TRANSFER
@@ -48,6 +48,10 @@ class Profile:
     # training-config keys (docs/training.md) shared by every run of the profile
     training: dict = field(default_factory=dict)
     transfer: dict = field(default_factory=lambda: dict(TRANSFER_OPTIONS))
+    # the learner preset of every run (its name, recorded in each run's config.yaml) and its
+    # training keys with a --config file's over them, applied over ``training``
+    learner: str | None = None
+    learner_keys: dict = field(default_factory=dict)
 
 
 PROFILES: dict[str, Profile] = {
@@ -82,4 +86,18 @@ def get_profile(name: str | Profile) -> Profile:
         ) from None
 
 
-__all__ = ["PROFILES", "QUICK_EPISODES", "TRANSFER_OPTIONS", "Profile", "get_profile"]
+def with_learner(profile: Profile, learner: str | None, keys: dict) -> Profile:
+    """``profile`` whose every run takes the learner preset ``learner`` (None: none named)
+    and ``keys`` (``training.api.learner_data``: the preset's keys, a --config file's over
+    them); each job still sets its own algo, episodes, seed and final_eval_episodes."""
+    return replace(profile, learner=learner, learner_keys=dict(keys))
+
+
+__all__ = [
+    "PROFILES",
+    "QUICK_EPISODES",
+    "TRANSFER_OPTIONS",
+    "Profile",
+    "get_profile",
+    "with_learner",
+]

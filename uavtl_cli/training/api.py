@@ -91,15 +91,36 @@ def read_config_file(config_file: str) -> dict:
     return data
 
 
-def training_config(config_file: str | None, flags: dict) -> dict:
-    """Defaults <- --config YAML <- flags (validated)."""
+def training_config(config_file: str | None, flags: dict, learner: str | None = None) -> dict:
+    """Defaults <- the learner preset ``learner`` <- --config YAML <- flags (validated)."""
     from uavtl_cli.config.training import resolve_training
 
-    data = read_config_file(config_file) if config_file else {}
-    cfg = resolve_training(data, config_file or "training config")
+    cfg = resolve_training(learner_data(learner, config_file), learner_source(learner, config_file))
     return resolve_training(
         {**cfg, **{k: v for k, v in flags.items() if v is not None}}, "command line"
     )
+
+
+def learner_data(learner: str | None, config_file: str | None) -> dict:
+    """The training keys of the learner preset ``learner`` with a --config file's over them:
+    a partial config, each part validated under its own name ({} when neither is given)."""
+    from uavtl_cli.config.presets import load_preset, overlay
+    from uavtl_cli.config.training import resolve_training
+
+    data = load_preset(learner) if learner is not None else {}
+    if config_file:
+        own = read_config_file(config_file)
+        resolve_training(own, config_file)  # validated: errors name the file
+        data = overlay(data, own)
+    return data
+
+
+def learner_source(learner: str | None, config_file: str | None) -> str:
+    """How errors name the keys of ``learner_data``."""
+    parts = ([f"learner preset {learner}"] if learner is not None else []) + (
+        [config_file] if config_file else []
+    )
+    return " with ".join(parts) or "training config"
 
 
 def run_training(
@@ -112,12 +133,14 @@ def run_training(
     resume: bool,
     trainer_factory=None,
     extra_config: dict | None = None,
+    learner: str | None = None,
 ) -> dict | None:
     """Build or reuse the city, write the run files, train with a progress bar.
 
     ``trainer_factory(run, tcfg, world, eval_cfg, device)`` builds the trainer (default
     ``Trainer``; transfer passes the advised learner's); ``extra_config`` adds sections to the
-    stored config.yaml (transfer: the teacher and the transfer options). A run that replaces
+    stored config.yaml (transfer: the teacher and the transfer options); ``learner`` is the
+    learner preset's name, stored as ``learner`` (null: none named). A run that replaces
     another (``--force``) is written inside ``replacing``: the old one comes back if the new
     one fails before its first checkpoint. One process at a time trains a run folder
     (``runs.run_lock``)."""
@@ -127,7 +150,16 @@ def run_training(
         if not (resume or run.replace) and run.config.is_file():  # since prepare_run looked
             raise BadInputError(f"run '{run.name}' was just created by another uavtl process")
         return _build_and_train(
-            run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config
+            run,
+            scenario_cfg,
+            tcfg,
+            band,
+            device,
+            quiet,
+            resume,
+            trainer_factory,
+            extra_config,
+            learner,
         )
 
 
@@ -146,7 +178,7 @@ def resume_training(run, device: str = "cpu", quiet: bool = True) -> dict | None
 
 
 def _build_and_train(
-    run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config
+    run, scenario_cfg, tcfg, band, device, quiet, resume, trainer_factory, extra_config, learner
 ) -> dict | None:
     """``run_training`` once the run's lock is held."""
     from uavtl_cli.maps.cache import default_map_path, ensure_city_map
@@ -168,6 +200,7 @@ def _build_and_train(
     config = {
         "env": scenario_cfg["name"],
         "band": band,
+        "learner": learner,
         "scenario": scenario_cfg,
         "training": tcfg,
         **(extra_config or {}),

@@ -90,8 +90,10 @@ def learner_config(
     config_source: str = "learner config",
 ) -> dict:
     """The teacher's training config (same architecture) with ``overrides`` (episodes, seed)
-    and ``config_data`` (a ``--config`` file: any training key but the architecture's, e.g. a
-    smaller learning rate for fine-tuning), validated like a training config.
+    and ``config_data`` (a learner preset and a ``--config`` file over it,
+    ``training.api.learner_data``: any training key, e.g. a smaller learning rate for
+    fine-tuning; an architecture key must equal the teacher's, else a one-line error naming
+    it), validated like a training config.
 
     With weight transfer the learner starts trained, so the robust policy's distance-seeking
     initialisation is skipped (it would be overwritten), the dueling learner's epsilon starts
@@ -177,10 +179,12 @@ def run_transfer(
     quiet: bool = True,
     resume: bool = False,
     scenario_cfg: dict | None = None,
+    learner: str | None = None,
 ) -> dict | None:
     """Train the advised learner of ``teacher`` at ``band`` in ``run``; returns the final
     evaluation row (None when stopped early). ``topts``: keys of ``DEFAULT_TRANSFER`` plus
-    ``allow_city_mismatch``; ``tcfg``: the learner's training config (``learner_config``)."""
+    ``allow_city_mismatch``; ``tcfg``: the learner's training config (``learner_config``);
+    ``learner``: the name of the learner preset it was made with, stored in config.yaml."""
     from uavtl_cli.training.api import run_training
     from uavtl_cli.training.load import load_trained
 
@@ -217,7 +221,7 @@ def run_transfer(
     factory = partial(
         AdvisedTrainer, teacher=teacher_agent, teacher_world=teacher_world, topts=opts
     )
-    return run_training(run, scenario, tcfg, band, device, quiet, resume, factory, extra)
+    return run_training(run, scenario, tcfg, band, device, quiet, resume, factory, extra, learner)
 
 
 def _lookup(cfg: dict, path: tuple[str, ...]):
