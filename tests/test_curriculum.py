@@ -46,9 +46,13 @@ def test_explicit_curriculum_and_legacy_configs_are_kept():
     given = resolve_training({"algo": "robust", "long_start_share": 0.0, "long_start_min_steps": 3})
     out = resolve_long_starts(given, world)
     assert (out["long_start_share"], out["long_start_min_steps"]) == (0.0, 3)
-    # a stored config of a run made before the keys existed has neither: it stays uniform
+    # a stored config of a run made before the keys existed has neither: migrated, it stays
+    # uniform (config.migrate fills in the value such a run was trained with)
+    from uavtl_cli.config.migrate import migrate
+
     legacy = {k: v for k, v in given.items() if not k.startswith("long_start")}
-    assert "long_start_share" not in resolve_long_starts(legacy, world)
+    migrated = migrate({"scenario": {}, "training": legacy, "band": "sub6"})["training"]
+    assert resolve_long_starts(migrated, world)["long_start_share"] == 0.0
     # the caller's config is not changed
     null = resolve_training({"algo": "robust"})
     resolve_long_starts(null, world)

@@ -68,7 +68,7 @@ def _batch(rng) -> Batch:
         next_obs=rng.random((n, 2)).astype(np.float32),
         done=np.array([0.0, 1.0, 0.0, 0.0, 1.0, 0.0]),  # rows 1 and 4 reached the goal
         discount=0.99 ** np.array([10, 3, 10, 7, 1, 10], dtype=float),
-        eps=z,
+        slack=z,
         weight=np.array([1.0, 0.5, 0.25, 1.0, 0.8, 0.6]),
         discount_d=np.ones(n),
     )

@@ -159,3 +159,20 @@ def test_a_new_run_folder_records_the_current_format(tmp_path, tiny_world):
     raw = yaml.safe_load(run.config.read_text())
     assert raw["format_version"] == FORMAT_VERSION
     assert run.read_config()["training"] == training
+
+
+def test_a_current_config_that_lacks_a_key_names_it(tmp_path, tiny_world):
+    """A format-2 config holds every key; one deleted by hand is a one-line error, not a
+    KeyError deep in training (a format-1 config gets the value its run was trained with)."""
+    _, scenario = tiny_world
+    run = RunDir(tmp_path / "runs" / "edited")
+    training = resolve_training({"algo": "robust"})
+    write_run_files(run, {"scenario": scenario, "training": training, "band": "sub6"}, "x")
+    raw = yaml.safe_load(run.config.read_text())
+    del raw["training"]["robust"]["twin_constraint"]
+    run.config.write_text(yaml.safe_dump(raw))
+    with pytest.raises(BadInputError, match=r"no 'training\.robust\.twin_constraint' key"):
+        run.read_config()
+    del raw["format_version"]  # the same file as 0.1.0 wrote it: the legacy value
+    run.config.write_text(yaml.safe_dump(raw))
+    assert run.read_config()["training"]["robust"]["twin_constraint"] is False

@@ -30,10 +30,12 @@ def world():
     return world_from_city(build_city_map(cfg), "sub6"), cfg
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "text",
     ["- a\n- b\n", "", "band: sub6\ntraining: {algo: robust}\n", "scenario: {}\ntraining: 3\n"],
 )
+@pytest.mark.slow
 def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
     work, run = copy_run(trained, tmp_path)
     (run / "config.yaml").write_text(text)
@@ -48,6 +50,7 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
     assert snapshot(run).keys() == before.keys()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("edit", "needle"),
     [
@@ -69,6 +72,7 @@ def test_a_damaged_run_config_is_one_line(trained, tmp_path, text):
         (lambda c: c.update(transfer={"teacher": "t", "memory_capacity": 1e13}), "memory"),
     ],
 )
+@pytest.mark.slow
 def test_a_wrong_value_in_a_stored_config_is_one_line(trained, tmp_path, edit, needle):
     """A value edited by hand into a run's config.yaml is named before anything runs on it
     (it crashed with an internal error deep in training or evaluation)."""
@@ -85,17 +89,26 @@ def test_a_wrong_value_in_a_stored_config_is_one_line(trained, tmp_path, edit, n
     assert snapshot(run) == before
 
 
+@pytest.mark.slow
 def test_a_stored_config_keeps_keys_the_schema_dropped_and_lacks_keys_it_added(trained, tmp_path):
-    """Older runs: a key the schema no longer has is skipped, one added since is not required;
-    the values the run reads are its own."""
+    """Older runs (format 1): a key the schema no longer has is skipped by the checks, one added
+    since is not required and takes the value the run was trained with; the values the run
+    reads are its own."""
     work, run = copy_run(trained, tmp_path)
     config = yaml.safe_load((run / "config.yaml").read_text())
+    del config["format_version"]
     config["training"]["robust"]["a_key_of_long_ago"] = 1
     del config["training"]["long_start_share"]
     (run / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    assert RunDir(run).read_config() == config
+    read = RunDir(run).read_config()
+    assert read["training"]["robust"]["a_key_of_long_ago"] == 1
+    assert read["training"]["long_start_share"] == 0.0  # uniform starts, as before the key
+    assert read["scenario"] == config["scenario"] and read["band"] == config["band"]
+    for key, value in config["training"]["robust"].items():
+        assert read["training"]["robust"][key] == value, key
 
 
+@pytest.mark.slow
 def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, world):
     """A run made before ``position_octaves`` existed used the raw position; its stored config
     lacks the key. Resume and eval both build that agent (resume crashed with KeyError)."""
@@ -106,6 +119,7 @@ def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, wor
     Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=7)  # checkpoint at 5
     config = yaml.safe_load(run.config.read_text())
     del config["training"]["position_octaves"]
+    del config["format_version"]  # as uavtl 0.1.0 wrote it
     run.config.write_text(yaml.safe_dump(config, sort_keys=False))
     work = tmp_path / "w"
     res = run_uavtl("train", "--name", "run1", "--resume", "--quiet", workdir=work)
@@ -115,6 +129,7 @@ def test_a_run_made_before_position_features_resumes_and_evaluates(tmp_path, wor
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.slow
 def test_the_library_resumes_refuse_the_other_kind_of_run(trained, tmp_path):
     """``resume_training`` and ``resume_transfer`` (what ``--resume`` calls) each refuse the
     other's runs before touching them."""

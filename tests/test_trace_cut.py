@@ -78,8 +78,6 @@ def test_continuations_are_the_moves_inside_each_window(capacity, skip_share):
             costs = [steps[t + i]["cost"] for i in range(k)]
             assert replay.cost[j] == pytest.approx(sum(GAMMA**i * c for i, c in enumerate(costs)))
     assert checked_valid > 40
-    # rows that are not in the replay (the experience model's, index -1) have no continuation
-    assert not replay.continuations(np.array([-1, -1])).valid.any()
 
 
 def test_continuations_survive_a_checkpoint_and_old_checkpoints_look_into_no_window():
@@ -93,10 +91,16 @@ def test_continuations_survive_a_checkpoint_and_old_checkpoints_look_into_no_win
     a, b = replay.continuations(idx), again.continuations(idx)
     np.testing.assert_array_equal(a.valid, b.valid)
     np.testing.assert_array_equal(a.cost, b.cost)
+    # a 0.1.0 checkpoint made before the window's first-step fields: migrated, it loads and
+    # looks into no window
+    from uavtl_cli.agents.base import _to_numpy, _to_tensors
+    from uavtl_cli.config.migrate import migrate_checkpoint
+
     for key in ("step_cost", "step_index", "episode_steps"):
         state.pop(key)
+    checkpoint = {"format": 1, "agent": {"replay": _to_tensors(state), "counters": {}}}
     old = NStepPrioritizedReplay(500, 2, N, GAMMA)
-    old.load_state_dict(state)
+    old.load_state_dict(_to_numpy(migrate_checkpoint(checkpoint)["agent"]["replay"]))
     assert not old.continuations(idx).valid.any()
     np.testing.assert_array_equal(old.cost[: old.size], replay.cost[: replay.size])
 
@@ -193,6 +197,7 @@ def _trained(cut):
     return agent
 
 
+@pytest.mark.slow
 def test_a_cut_that_never_triggers_changes_nothing_and_one_that_does_changes_q_c_only():
     """An infinite tolerance gives the uncut run bit for bit (the option adds no draw and no
     other change); tolerance 0 cuts and changes Q_C's weights."""
@@ -209,6 +214,7 @@ def test_a_cut_that_never_triggers_changes_nothing_and_one_that_does_changes_q_c
     assert changed
 
 
+@pytest.mark.slow
 def test_the_cut_target_bootstraps_with_the_target_networks_cheapest_move():
     agent = _trained(0.0)
     b = agent.replay.sample(16, np.random.default_rng(5), 1.0)

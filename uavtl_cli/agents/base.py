@@ -41,7 +41,7 @@ class Agent(Policy):
             cfg["n_step"],
             cfg["discount"],
             eta=cfg["priority_eta"],
-            priority_exponent=cfg["priority_alpha"],
+            priority_exponent=cfg["priority_exponent"],
             constraint_discount=self.constraint_discount(),
         )
         self.episode = 0  # episodes finished

@@ -9,10 +9,12 @@ where they were off, or refused with a one-line error where they were on. Checkp
 
 Formats of ``config.yaml`` (``format_version``):
 - 1: uavtl up to 0.1.0 (no ``format_version`` key);
-- 2: the research switches measured and not kept are gone, and the Lyapunov slack is named
-  ``slack`` in checkpoints. Added within format 2 (``ADDED_IN_FORMAT_2``, filled in for a
-  format 2 config made before them too): the top-level ``learner`` (the learner preset's name;
-  null: none named) and ``robust.init``.
+- 2: the research switches measured and not kept are gone, ``priority_alpha`` is named
+  ``priority_exponent``, the Lyapunov slack is named ``slack`` in checkpoints, and a run
+  records its learner preset (top-level ``learner``; null: none named).
+
+A config of the current format holds every training key: one that lacks a key was edited by
+hand, and is a one-line error naming the key.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+from uavtl_cli.config.schema import Field, Schema
+from uavtl_cli.config.training import TRAIN_SCHEMA
 from uavtl_cli.errors import BadInputError
 
 FORMAT_VERSION = 2
@@ -44,13 +48,8 @@ LEGACY_TRAINING: dict[str, Any] = {
     "robust.cost_trace_cut": None,  # uncut n-step targets
     "dueling.explore_temperature": 0.0,  # epsilon-greedy around the argmax
     "dueling.explore_temperature_fraction": None,
+    "robust.init": "distance",  # the distance-seeking start
 }
-
-# Keys added while format 2 was current, with the value a run made before them had: filled in
-# for configs of both formats. Top level: ``learner``, the learner preset a run was made with
-# (null: none named, the config as given); training: ``robust.init``.
-ADDED_IN_FORMAT_2: dict[str, Any] = {"learner": None}
-ADDED_IN_FORMAT_2_TRAINING: dict[str, Any] = {"robust.init": "distance"}
 
 # Transfer options added after the first transfer runs, likewise.
 LEGACY_TRANSFER: dict[str, Any] = {
@@ -101,17 +100,36 @@ def migrate(config: dict[str, Any]) -> dict[str, Any]:
     out = copy.deepcopy(config)
     if version == 1:
         out["training"] = _training_v1_to_v2(out["training"])
+        out.setdefault("learner", None)  # no preset named
         if isinstance(out.get("transfer"), dict):
             out["transfer"] = {**LEGACY_TRANSFER, **out["transfer"]}
-    for key, value in ADDED_IN_FORMAT_2.items():
-        out.setdefault(key, value)
-    if isinstance(out.get("training"), dict):
-        _fill_absent(out["training"], ADDED_IN_FORMAT_2_TRAINING)
+    missing = _first_missing_key(TRAIN_SCHEMA, out["training"])
+    if missing:
+        raise BadInputError(f"no 'training.{missing}' key (every run of this format has it)")
     out["format_version"] = FORMAT_VERSION
     return out
 
 
+def _first_missing_key(schema: Schema, data: dict[str, Any], prefix: str = "") -> str | None:
+    """The first dotted key of ``schema`` that ``data`` lacks."""
+    for key, node in schema.items():
+        if key not in data:
+            return prefix + key
+        if not isinstance(node, Field) and isinstance(data[key], dict):
+            found = _first_missing_key(node, data[key], f"{prefix}{key}.")
+            if found:
+                return found
+    return None
+
+
+# Training keys renamed in format 2 (old name -> new name).
+RENAMED_TRAINING = {"priority_alpha": "priority_exponent"}
+
+
 def _training_v1_to_v2(training: dict[str, Any]) -> dict[str, Any]:
+    for old, new in RENAMED_TRAINING.items():
+        if old in training:
+            training[new] = training.pop(old)
     for dotted, off_values in REMOVED_SWITCHES.items():
         section, key = _parent(training, dotted)
         if section is None or key not in section:

@@ -74,7 +74,9 @@ TRAIN_SCHEMA: Schema = {
     "learning_starts": Field("int", 500, "transitions stored before the first update", 1),
     "train_every": Field("int", 1, "environment steps per gradient update", 1),
     "priority_eta": Field("float", 0.9, "eta: weight of the max in window priorities", 0.0, 1.0),
-    "priority_alpha": Field("float", 0.6, "priority exponent", 0.0, 1.0),
+    "priority_exponent": Field(
+        "float", 0.6, "the exponent of the sampling priorities (Schaul et al.)", 0.0, 1.0
+    ),
     "priority_beta_start": Field("float", 0.4, "importance-weight exponent at the start", 0.0, 1.0),
     "priority_beta_end": Field(
         "float", 1.0, "importance-weight exponent at the end (annealed linearly)", 0.0, 1.0
