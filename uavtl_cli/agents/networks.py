@@ -121,8 +121,9 @@ class PolicyNetwork(nn.Module):
 
 def distillation_loss(target: torch.Tensor, log_probs: torch.Tensor) -> torch.Tensor:
     """Cross-entropy of the policy's ``log_probs`` against the safe policy ``target``, i.e.
-    KL(pi* || pi_hat) up to a constant. One definition for the robust agent's update and its
-    policy process, which must compute it identically."""
+    KL(pi* || pi_hat) up to a constant: the paper's distillation (``eq:KLDivergence``) with the
+    arguments swapped, since its KL(pi_hat || pi*) is infinite where pi* is zero. One definition
+    for the robust agent's update and its policy process, which must compute it identically."""
     return -(target * log_probs).sum(1).mean()
 
 

@@ -15,7 +15,8 @@ Per training step:
 5. distil pi*(.|s) into pi_hat by cross-entropy, KL(pi* || pi_hat) (the paper's reverse KL is
    infinite where pi* is zero).
 
-Each function is one equation, on tensors of a minibatch, with no state: the agent
+Each function is one equation, on tensors of a minibatch, with no state, cited by its label in
+the paper's LaTeX source (section III-C): the agent
 (``robust.py``) draws the batch, runs the networks and calls these in order. Notation: c and d
 are the stored n-step sums of the cost and of the failures, ``keep`` is alpha^k (1 - done) of the
 row (the discount of its bootstrap, 0 where the flight ended), eps' is the episode's slack.
@@ -31,9 +32,10 @@ from uavtl_cli.agents.safe_policy import solve_safe_policy
 def safe_policy(
     q_cost: torch.Tensor, q_constraint: torch.Tensor, baseline: torch.Tensor, slack: torch.Tensor
 ) -> torch.Tensor:
-    """pi*(.|s) = argmin_pi pi^T Q_C(s) s.t. (pi - pi_B(.|s))^T Q_D(s) <= eps' (eq. 12; Q_L =
-    Q_D + eps' Q_T, and Q_T cancels since it does not depend on the action). Solved exactly
-    row by row in float64; an infeasible row falls back to argmin_a Q_D."""
+    """pi*(.|s) = argmin_pi pi^T Q_C(s) s.t. (pi - pi_B(.|s))^T Q_L(s) <= eps' (``eq:LP_Lyap``),
+    with Q_L = Q_D + eps' Q_T (``eq:stateActionLyapunovfunction``); Q_T does not depend on the
+    action, so it cancels and the constraint is solved on Q_D. Exact, row by row, in float64;
+    an infeasible row falls back to argmin_a Q_D."""
     pi, _ = solve_safe_policy(q_cost.double(), q_constraint.double(), baseline, slack)
     return pi
 
@@ -47,9 +49,10 @@ def bootstrap_targets(
     q_cost_next_target: torch.Tensor,
     q_constraint_next_target: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """y_c = c + alpha^k pi*(s')^T Q_C^-(s') and y_d = d + alpha_d^k pi*(s')^T Q_D^-(s') (the
-    n-step targets, eq. 22-23): the safe policy at s' from the online networks, valued by the
-    target networks, as in double Q-learning."""
+    """y_c = c_{n:n+N1} + alpha^k pi*(s')^T Q_C^-(s') (``eq:targetValue``) and y_d likewise with
+    d and Q_D^- (``eq:targetValue_constraint``), c and d the stored n-step sums (``eq:C_Nstep``,
+    ``eq:D_Nstep``): the safe policy at s' from the online networks, valued by the target
+    networks, as in double Q-learning (``eq:actionEvaluation``)."""
     y_cost = cost + keep_cost * (pi_next * q_cost_next_target).sum(1)
     y_constraint = constraint + keep_constraint * (pi_next * q_constraint_next_target).sum(1)
     return y_cost, y_constraint
@@ -63,8 +66,9 @@ def td_error(target: torch.Tensor, q: torch.Tensor, action: torch.Tensor) -> tor
 def q_loss(
     weight: torch.Tensor, delta_cost: torch.Tensor, deltas_constraint: tuple[torch.Tensor, ...]
 ) -> torch.Tensor:
-    """mean_i w_i (delta_c,i^2 + sum_j delta_d,i^(j)2): the importance-weighted squared TD errors
-    of Q_C and of each Q_D network (one, or the twins)."""
+    """mean_i w_i (delta_c,i^2 + sum_j delta_d,i^(j)2): the prioritised squared Bellman residuals
+    of Q_C and of each Q_D network (one, or the twins) in one loss (``eq:LossQ_C`` +
+    ``eq:LossQ_D``), with Schaul et al.'s importance weights w for the priorities' bias."""
     squared = deltas_constraint[0] ** 2
     for delta in deltas_constraint[1:]:
         squared = squared + delta**2
@@ -74,8 +78,8 @@ def q_loss(
 def priorities(
     delta_cost: torch.Tensor, deltas_constraint: tuple[torch.Tensor, ...]
 ) -> torch.Tensor:
-    """|delta_c| + |delta_d| per row, the twins' |delta_d| averaged: the replay's new TD errors
-    (it windows them into the sampling priority, eq. 24)."""
+    """|delta_c| + |delta_d| per row, the twins' |delta_d| averaged: the replay's new TD errors,
+    which it windows into the sampling priority eta max + (1 - eta) mean (``eq:priority``)."""
     td_constraint = deltas_constraint[0].abs()
     if len(deltas_constraint) == 2:
         td_constraint = 0.5 * (td_constraint + deltas_constraint[1].abs())
