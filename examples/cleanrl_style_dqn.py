@@ -29,7 +29,7 @@ import torch.optim as optim
 
 import uavtl_cli  # noqa: F401  (registers uavtl/UAVPath-v0)
 from uavtl_cli.evaluation.rollout import evaluation_starts
-from uavtl_cli.sim.vector_env import UAVPathVectorEnv
+from uavtl_cli.sim.vector_env import first_episode_success
 
 
 @dataclass
@@ -149,19 +149,6 @@ def linear_schedule(start_e: float, end_e: float, duration: int, t: int):
     return max(slope * t + start_e, end_e)
 
 
-def success_rate(act, world, starts: np.ndarray) -> float:
-    """Share of ``starts`` from which ``act`` succeeds: one sub-env per start, first episode."""
-    vec = UAVPathVectorEnv(num_envs=len(starts), world=world)
-    obs, _ = vec.reset(seed=0, options={"start": starts})
-    success = np.full(len(starts), -1)
-    while (success < 0).any():
-        obs, _, _, _, info = vec.step(act(obs))
-        if "final_info" in info:
-            first = info["_final_info"] & (success < 0)
-            success[first] = info["final_info"]["is_success"][first]
-    return float(success.mean())
-
-
 if __name__ == "__main__":
     args = parse_args()
     torch.set_num_threads(1)
@@ -262,10 +249,12 @@ if __name__ == "__main__":
     world = envs.unwrapped.world
     starts = evaluation_starts(world, args.eval_episodes, args.seed)
     with torch.no_grad():
-        greedy = success_rate(
+        greedy = first_episode_success(
             lambda o: torch.argmax(q_network(torch.as_tensor(o)), dim=1).numpy(), world, starts
         )
-    random_success = success_rate(lambda o: rng.integers(0, world.n_actions, len(o)), world, starts)
+    random_success = first_episode_success(
+        lambda o: rng.integers(0, world.n_actions, len(o)), world, starts
+    )
     print(
         f"trained {global_step} steps in {time.time() - start_time:.0f} s; success from "
         f"{len(starts)} evaluation starts ({world.env}/{world.band}): greedy DQN {greedy:.3f}, "

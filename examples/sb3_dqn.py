@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -33,8 +32,7 @@ from stable_baselines3.common.monitor import Monitor
 
 import uavtl_cli  # noqa: F401  (registers uavtl/UAVPath-v0)
 from uavtl_cli.evaluation.rollout import evaluation_starts
-from uavtl_cli.sim.vector_env import UAVPathVectorEnv
-from uavtl_cli.sim.world import World
+from uavtl_cli.sim.vector_env import first_episode_success
 
 SMALL_CITY = Path(__file__).with_name("small_city.yaml")
 
@@ -50,20 +48,6 @@ class ConstraintCostLogger(BaseCallback):
         if episodes:
             cost = float(np.mean([ep["failures_so_far"] for ep in episodes]))
             self.logger.record("rollout/ep_constraint_cost_mean", cost)
-
-
-def success_rate(act: Callable[[np.ndarray], np.ndarray], world: World, starts: np.ndarray):
-    """Share of ``starts`` from which ``act`` (observations -> actions) succeeds: one sub-env
-    per start, each one's first episode counted (the vector env restarts it after that)."""
-    vec = UAVPathVectorEnv(num_envs=len(starts), world=world)
-    obs, _ = vec.reset(seed=0, options={"start": starts})
-    success = np.full(len(starts), -1)
-    while (success < 0).any():
-        obs, _, _, _, info = vec.step(act(obs))
-        if "final_info" in info:
-            first = info["_final_info"] & (success < 0)
-            success[first] = info["final_info"]["is_success"][first]
-    return float(success.mean())
 
 
 def main() -> None:
@@ -105,8 +89,12 @@ def main() -> None:
     world = env.unwrapped.world
     starts = evaluation_starts(world, args.episodes, args.seed)
     rng = np.random.default_rng(args.seed)
-    greedy = success_rate(lambda obs: model.predict(obs, deterministic=True)[0], world, starts)
-    random = success_rate(lambda obs: rng.integers(0, world.n_actions, len(obs)), world, starts)
+    greedy = first_episode_success(
+        lambda obs: model.predict(obs, deterministic=True)[0], world, starts
+    )
+    random = first_episode_success(
+        lambda obs: rng.integers(0, world.n_actions, len(obs)), world, starts
+    )
     print(
         f"success from {len(starts)} evaluation starts ({world.env}/{world.band}): "
         f"greedy DQN {greedy:.3f}, random policy {random:.3f}"

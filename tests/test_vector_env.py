@@ -66,6 +66,7 @@ def assert_same(ours, theirs, where: str = "") -> None:
         assert np.array_equal(ours, theirs), (where, ours, theirs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("directions", "strict"), [(4, False), (8, True)])
 def test_vector_env_equals_sync_vector_env_over_single_envs(directions, strict):
     """Same seeds, same actions: every output of every step agrees with SyncVectorEnv in
@@ -277,3 +278,20 @@ def test_bad_seeds_masks_and_actions():
     after, *_ = vec.step(np.array([0, 0, 0], dtype=np.int32))
     assert np.abs(after - obs).max() <= 0.1 + 1e-6
     assert vec._batch.steps.tolist() == [1, 1, 1]
+
+
+def test_first_episode_success_matches_a_rollout_of_the_same_policy():
+    """The examples' success measure over the vector env counts what the evaluation's rollout
+    counts: the greedy yardstick succeeds from the same starts either way."""
+    from uavtl_cli.evaluation.rollout import rollout
+    from uavtl_cli.policies import make_yardstick
+    from uavtl_cli.policies.yardsticks import greedy_actions
+    from uavtl_cli.sim.vector_env import first_episode_success
+    from uavtl_cli.sim.world import sample_starts
+
+    world = _world()
+    starts = sample_starts(world, 40, np.random.default_rng(3))
+    by_rollout = rollout(make_yardstick("greedy"), world, starts).success.mean()
+    ours = first_episode_success(lambda o: greedy_actions(o * world.area_m, world), world, starts)
+    assert ours == pytest.approx(float(by_rollout))
+    assert 0.0 < ours < 1.0  # the tiny world makes greedy fail somewhere: a real comparison

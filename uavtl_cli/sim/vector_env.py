@@ -19,6 +19,7 @@ NumPy's, and a Python loop over the finished sub-envs is not needed.
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -357,3 +358,19 @@ class UAVPathVectorEnv(VectorEnv):
             }
             info["_final_info"] = bo[d + 6]
         return obs, fl[_F_REWARD], bo[_B_TERM], bo[_B_TRUNC], info
+
+
+def first_episode_success(
+    act: Callable[[np.ndarray], np.ndarray], world: World, starts: np.ndarray
+) -> float:
+    """Share of ``starts`` from which ``act`` (observations -> actions) succeeds: one sub-env
+    per start, each one's first episode counted (the vector env restarts it after that)."""
+    vec = UAVPathVectorEnv(num_envs=len(starts), world=world)
+    obs, _ = vec.reset(seed=0, options={"start": starts})
+    success = np.full(len(starts), -1)
+    while (success < 0).any():
+        obs, _, _, _, info = vec.step(act(obs))
+        if "final_info" in info:
+            first = info["_final_info"] & (success < 0)
+            success[first] = info["final_info"]["is_success"][first]
+    return float(success.mean())
