@@ -19,7 +19,7 @@ def fixture(tmp_path_factory):
 
 
 def test_a_damaged_final_evaluation_skips_the_run_with_a_note(fixture, tmp_path):
-    """It was read as 'unfinished' in silence, where eval --compare refused it."""
+    """It was read as 'unfinished' in silence, where compare refused it."""
     work, runs = fixture
     mine = tmp_path / "w"
     shutil.copytree(work / "runs", mine / "runs")

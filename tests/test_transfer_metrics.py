@@ -321,6 +321,7 @@ def test_bad_runs(tmp_path):
 
 
 # -- the command ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_compare_writes_tables(pair, tmp_path):
     out = tmp_path / "cmp"
     res = run_uavtl(
@@ -345,6 +346,7 @@ def test_cli_compare_writes_tables(pair, tmp_path):
     assert "$\\geq$ 0.720" in tex
 
 
+@pytest.mark.slow
 def test_cli_compare_default_folder_and_warnings(tmp_path):
     make_run(tmp_path, "tl", [0, 100], [0.2, 0.4], final=0.4)
     make_run(tmp_path, "sc", [0, 100], [0.1, 0.3], training={"eval_starts": 50})
@@ -370,6 +372,7 @@ def test_results_folder_name_keeps_long_joins_apart():
     assert a == results_folder_name((LONG_TL, LONG_SCRATCH[0]))  # deterministic
 
 
+@pytest.mark.slow
 def test_cli_compare_long_names_write_separate_folders(tmp_path):
     """Comparing one learner with two scratch seeds keeps both tables (names past 80 chars)."""
     tl, scratch = LONG_TL, LONG_SCRATCH
@@ -385,6 +388,7 @@ def test_cli_compare_long_names_write_separate_folders(tmp_path):
     assert sorted(r["scratch_run"] for r in rows) == scratch
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
