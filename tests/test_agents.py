@@ -41,6 +41,7 @@ def _free_space_cost_by_sum(agent, pos_m):
     return out
 
 
+@pytest.mark.slow
 def test_free_space_cost_closed_form_matches_the_sum():
     world = make_world(n=50, cell=10.0, goal=(300.0, 350.0), half=20.0, max_steps=30)
     agent = _agent(world)
@@ -151,6 +152,7 @@ def test_twin_constraint_is_the_larger_estimate_and_both_twins_learn():
         )
 
 
+@pytest.mark.slow
 def test_twin_constraint_state_round_trip_continues_exactly():
     """A checkpoint of a twin agent (networks, targets, the shared optimiser) continues as the
     uninterrupted agent does."""
@@ -202,6 +204,7 @@ def test_learning_rates_anneal_linearly_to_their_end_values_or_stay_constant():
     assert all(g["lr"] == constant.cfg["robust"]["q_lr"] for g in constant.q_opt.param_groups)
 
 
+@pytest.mark.slow
 def test_dueling_explore_temperature_draws_boltzmann_over_q_and_anneals_to_argmax():
     """dueling.explore_temperature = tau draws the non-random actions from softmax(Q / tau),
     tau annealed linearly to 0 over epsilon_fraction: the frequencies match softmax(Q / tau)

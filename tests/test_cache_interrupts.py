@@ -243,6 +243,7 @@ def test_sigkill_during_build_keeps_old_file(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
+@pytest.mark.slow
 def test_sigkill_during_write_keeps_old_file(tmp_path, existing, small_cfg):
     out, old = existing
     proc = _start(tmp_path, SMALL_YAML, out, hook="slow-write")
@@ -260,6 +261,7 @@ def test_sigkill_during_write_keeps_old_file(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
+@pytest.mark.slow
 def test_sigint_during_write_is_one_line_error(tmp_path, existing, small_cfg):
     out, old = existing
     proc = _start(tmp_path, SMALL_YAML, out, hook="slow-write")
@@ -276,6 +278,7 @@ def test_sigint_during_write_is_one_line_error(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
+@pytest.mark.slow
 def test_sigint_during_build_keeps_old_file(tmp_path, existing, small_cfg):
     """A real `uavtl build-city --force`, SIGINT ~1 s after the build began (the first kernel
     compiles then): however the process ends, the old file is intact and no temporary remains
@@ -299,6 +302,7 @@ def test_sigint_during_build_keeps_old_file(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
+@pytest.mark.slow
 def test_swallowed_sigint_still_ends_the_build(tmp_path, existing, small_cfg):
     """A Ctrl-C whose KeyboardInterrupt library code drops (Numba's compiler, through ctypes)
     must not let the build run on and replace the map: it ends as interrupted before the
@@ -312,6 +316,7 @@ def test_swallowed_sigint_still_ends_the_build(tmp_path, existing, small_cfg):
     _check_old_file(out, old, small_cfg)
 
 
+@pytest.mark.slow
 def test_sigint_during_kernel_is_one_line_error(tmp_path, existing, small_cfg):
     out, old = existing
     marker = tmp_path / "marker"
@@ -327,6 +332,7 @@ def test_sigint_during_kernel_is_one_line_error(tmp_path, existing, small_cfg):
     assert (proc.returncode, lines) == (130, ["error: interrupted"]), stderr
 
 
+@pytest.mark.slow
 def test_killed_build_then_normal_build_succeeds(tmp_path, existing, small_cfg):
     """After a SIGKILL mid-write, the next build removes the stale temporary and reuses the file."""
     out, old = existing

@@ -116,6 +116,7 @@ def test_help_subprocess_is_light(tmp_path):
 # ----------------------------------------------------------------------------- build-city
 
 
+@pytest.mark.slow
 def test_build_city_table_and_file(built):
     res = built["res"]
     print(f"first build-city: {built['wall']:.2f} s wall")
@@ -159,6 +160,7 @@ def test_build_city_second_run_reuses_quickly(built):
     assert (after.st_ino, after.st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
 
 
+@pytest.mark.slow
 def test_build_city_stale_and_force(tmp_path):
     workdir = tmp_path / "work"
     scenario = write_scenario(tmp_path)
@@ -208,6 +210,7 @@ def test_build_city_stale_and_force(tmp_path):
     assert not workdir.exists() or not list(workdir.rglob("*.h5"))  # --out was honoured
 
 
+@pytest.mark.slow
 def test_workdir_flag_overrides_environment(tmp_path):
     scenario = write_scenario(tmp_path)
     flag_dir = tmp_path / "flag-work"
@@ -236,6 +239,7 @@ def _assert_png(path: Path) -> None:
     assert not list(path.parent.glob(f".{path.name}.tmp-*"))
 
 
+@pytest.mark.slow
 def test_plot_city_from_map_file(built, tmp_path):
     assert built["res"].returncode == 0, built["res"].stderr
     png = tmp_path / "figs" / "city.png"
@@ -245,6 +249,7 @@ def test_plot_city_from_map_file(built, tmp_path):
     _assert_png(png)
 
 
+@pytest.mark.slow
 def test_plot_city_from_scenario_uses_cache(built):
     assert built["res"].returncode == 0, built["res"].stderr
     before = built["map"].stat().st_mtime_ns

@@ -172,6 +172,7 @@ def test_unwritable_out_file_is_exit_2(tmp_path):
     assert_one_line_error(res, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("content", [b"my notes\n", b""])
 def test_out_over_a_file_that_is_not_a_map_is_refused(tmp_path, content):
     """--out may name any file: one that is not a uavtl map is kept, even with --force (which

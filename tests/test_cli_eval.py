@@ -34,6 +34,7 @@ def work(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_eval_writes_four_files_and_table(work):
     out = work / "ev"
     res = uavtl(
@@ -60,6 +61,7 @@ def test_eval_writes_four_files_and_table(work):
     assert {p.name for p in out.iterdir()} == {"eval.json", "eval.csv", "eval.md", "eval.tex"}
 
 
+@pytest.mark.slow
 def test_eval_priced_tree_yardstick_on_request(work):
     out = work / "ev-tree"
     res = uavtl(
@@ -81,6 +83,7 @@ def test_eval_priced_tree_yardstick_on_request(work):
     assert 0 < tree["success_rate"] <= oracle["success_rate"]
 
 
+@pytest.mark.slow
 def test_plot_paths_and_check_city(work):
     png = work / "p.png"
     res = uavtl(
@@ -101,6 +104,7 @@ def test_plot_paths_and_check_city(work):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_check_city_exits_1_exactly_when_a_spec_8_check_fails(work):
     """The tiny city is too easy (greedy solves everything at sub6, which holds no failure
     cell): check-city prints the failed checks and exits 1; a shipped scenario passes every
@@ -127,6 +131,7 @@ def test_check_city_exits_1_exactly_when_a_spec_8_check_fails(work):
     assert res.stdout.count("all pass") == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
@@ -159,6 +164,7 @@ def test_eval_map_built_for_other_settings(work):
     assert len(res.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_eval_of_a_run_repeats_its_final_evaluation(tmp_path_factory):
     """``eval --run NAME`` with the run's own number of episodes flies the same starts with the
     same weights as the final evaluation that training wrote: the same row, to the digit."""

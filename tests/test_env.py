@@ -117,6 +117,7 @@ def _bfs_moves(world, start) -> int:
     raise AssertionError("goal not reached")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("directions", [4, 8])
 def test_far_starts_are_long_missions_by_brute_force(directions):
     """The training curriculum's far starts: free-space moves to the goal (what geometry alone
@@ -185,6 +186,7 @@ def test_bad_actions_and_starts_are_value_errors_not_crashes():
     assert batch.steps.tolist() == [1, 1]
 
 
+@pytest.mark.slow
 def test_registered_id_builds_city(tmp_path):
     env = gym.make(ENV_ID, env="urban", band="mmwave", seed=0, workdir=tmp_path)
     assert env.spec.id == ENV_ID

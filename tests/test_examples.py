@@ -46,12 +46,14 @@ def test_custom_city_builds_then_reuses(tmp_path):
     assert first.splitlines()[3] == second.splitlines()[3]
 
 
+@pytest.mark.slow
 def test_cleanrl_style_dqn_tiny(tmp_path):
     out = run_example("cleanrl_style_dqn.py", "--tiny", "--workdir", str(tmp_path))
     assert "trained 2560 steps" in out
     check_success_line(out, 20)
 
 
+@pytest.mark.slow
 def test_sb3_dqn_tiny(tmp_path):
     pytest.importorskip("stable_baselines3")
     out = run_example("sb3_dqn.py", "--tiny", "--workdir", str(tmp_path))

@@ -53,6 +53,7 @@ def _agreement(agent, world, pos):
     return np.mean([a in best for a, best in zip(greedy, nearest, strict=True)])
 
 
+@pytest.mark.slow
 def test_fitted_policy_heads_for_the_goal_and_matches_its_target():
     world = make_world()
     pos = np.random.default_rng(0).uniform(0.0, world.area_m, (400, 2))
@@ -110,6 +111,7 @@ def _same_weights(a, b) -> bool:
     return sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
 
 
+@pytest.mark.slow
 def test_the_default_init_is_the_distance_seeking_fit_as_before():
     """``robust.init: distance`` (the default) gives the agent that uavtl gave before the key
     existed, bit for bit: the fit below is the code of that day, run on an unfitted agent."""

@@ -56,6 +56,7 @@ def _try_lock_elsewhere(path) -> str:
     return out.stdout.strip()
 
 
+@pytest.mark.slow
 def test_exclusive_lock_refuses_a_second_process_and_goes_with_its_holder(tmp_path):
     lock = tmp_path / "x.lock"
     with exclusive_lock(lock, "busy"):

@@ -114,6 +114,7 @@ def test_sir_without_noise():
     _assert_within_4se(p, exact, J)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("kind", "param", "dist"),
     [
@@ -198,6 +199,7 @@ print(h.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_build_identical_for_numba_num_threads_1_and_2():
     digests = []
     for threads in ("1", "2"):

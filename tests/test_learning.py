@@ -83,6 +83,7 @@ def test_the_map_is_a_real_test(baselines):
     assert base["random"]["success_rate"] < 0.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_agents_end_well_above_random_and_beat_greedy(baselines, trained, algo):
     """The teacher target's bar (docs/results.md) on a small map: above random by a wide margin, and
@@ -95,6 +96,7 @@ def test_agents_end_well_above_random_and_beat_greedy(baselines, trained, algo):
         assert trained[algo]["normalized_success"] >= 0.9
 
 
+@pytest.mark.slow
 def test_robust_respects_the_budget(baselines, trained):
     _, base = baselines
     assert trained["robust"]["violation_rate"] < 0.1

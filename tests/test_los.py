@@ -59,6 +59,7 @@ def test_segment_box_hand_cases(p0, p1, blocked):
     assert segment_hits_box(*map(float, p0), *map(float, p1), *box) is blocked
 
 
+@pytest.mark.slow
 def test_grid_traversal_equals_every_building():
     rng = np.random.default_rng(3)
     n = 400

@@ -71,6 +71,7 @@ def _leftover_files() -> list[str]:
     return sorted(p.name for p in shm.glob("uavtl-policy-*")) if shm.is_dir() else []
 
 
+@pytest.mark.slow
 def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa: F811
     w, _ = world
     before = _leftover_files()
@@ -93,6 +94,7 @@ def test_updates_in_the_policy_process_equal_the_in_process_ones(world):  # noqa
     remote.close()
 
 
+@pytest.mark.slow
 def test_cut_cost_targets_leave_the_policy_process_bit_for_bit(world):  # noqa: F811
     """robust.cost_trace_cut changes only the parent's Q_C targets: the updates with the
     policy step in the child are the in-process ones to the last bit."""
@@ -108,6 +110,7 @@ def test_cut_cost_targets_leave_the_policy_process_bit_for_bit(world):  # noqa: 
     remote.close()
 
 
+@pytest.mark.slow
 def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(world):  # noqa: F811
     """Inside an episode an update computes the next action's distribution before its
     policy step and draws the next batch; the child then hands the distribution over and
@@ -141,6 +144,7 @@ def test_mid_episode_the_child_acts_ahead_and_the_next_batch_is_drawn_early(worl
     agents[1].close()
 
 
+@pytest.mark.slow
 def test_a_running_policy_process_takes_a_loaded_state(world):  # noqa: F811
     """load_state_dict while the child runs: it gets the loaded Adam state, and the shared
     parameters take the loaded weights in place."""
@@ -173,6 +177,7 @@ def _train(root: Path, world, mode: str, stop_after=None):  # noqa: F811
     return Trainer(run, tcfg, w, scenario["evaluation"]).train(stop_after=stop_after)
 
 
+@pytest.mark.slow
 def test_a_run_with_the_policy_process_resumes_to_the_in_process_run(tmp_path, world):  # noqa: F811
     full = _train(tmp_path / "off", world, "off")
     # killed at episode 12 (latest.pt at episode 10) and resumed, both with the process
@@ -227,6 +232,7 @@ def test_the_environment_overrides_auto_only(world, monkeypatch):  # noqa: F811
     assert make_agent(_cfg("auto", episodes=10), w, "cpu").wants_policy_process() is True
 
 
+@pytest.mark.slow
 def test_the_child_ends_with_its_parent_and_a_dead_child_is_a_clear_error(world, tmp_path):  # noqa: F811
     """SIGKILL of the training process: the child sees the socket close and exits. A child
     that dies under a run gives a PolicyProcessError (a one-line CLI error), not a hang."""
@@ -301,6 +307,7 @@ def test_a_parent_gone_mid_message_ends_the_child_quietly(gone):
     assert _recv_from_parent(GoneParent()) is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("consumed", [0, 4])
 def test_ctrl_c_mid_exchange_stops_the_child_without_another_exchange(world, consumed):  # noqa: F811
     """Ctrl-C can land while a reply is awaited (nothing read: the reply is no longer listed as

@@ -195,6 +195,7 @@ def paper_run(tmp_path_factory):
     return work, args
 
 
+@pytest.mark.slow
 def test_learner_reaches_the_stored_config(paper_run):
     work, _ = paper_run
     stored = yaml.safe_load((work / "runs" / "run1" / "config.yaml").read_text())
@@ -206,12 +207,14 @@ def test_learner_reaches_the_stored_config(paper_run):
     assert training["episodes"] == 2  # the flag's
 
 
+@pytest.mark.slow
 def test_resume_accepts_the_stored_learner_and_refuses_another(paper_run):
     work, args = paper_run
     res = run_uavtl("train", "--name", "run1", "--resume", "--learner", "tuned", workdir=work)
     assert_one_line_error(res, 2, "--learner (stored 'paper', given 'tuned')")
 
 
+@pytest.mark.slow
 def test_a_transfer_preset_that_changes_the_teachers_networks_is_refused(paper_run):
     work, _ = paper_run  # the teacher's Q widths are the file's, not the paper's
     res = run_uavtl("transfer", "--teacher", "run1", "--learner", "paper", workdir=work)

@@ -87,6 +87,7 @@ def test_array_factor_matches_literal_formula(band):
 
 # TR 37.840's element peaks at 8 dBi; N elements in phase add 10 log10 N at boresight:
 # 8 + 10 log10 8 = 17.03 dBi (sub6, 8-element ULA), 8 + 10 log10 64 = 26.06 dBi (mmWave, 8 x 8)
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("band", "peak"), [("sub6", 8 + 10 * np.log10(8)), ("mmwave", 8 + 10 * np.log10(64))]
 )

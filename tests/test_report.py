@@ -39,6 +39,7 @@ def rows_of(work: Path, stem: str) -> list[dict]:
     return json.loads((work / "report" / "tables" / f"{stem}.json").read_text())["rows"]
 
 
+@pytest.mark.slow
 def test_every_figure_and_table_is_written(fixture):
     work, runs, result = fixture
     out = work / "report"
@@ -191,6 +192,7 @@ def test_safety_tests_pool_the_counts_over_seeds(fixture):
     )
 
 
+@pytest.mark.slow
 def test_bounded_time_ratios_are_marked(fixture):
     """A ratio whose TL run was at the level before training is a lower bound: the pair's cell
     says ">=", a group whose seeds are all such bounds says it in front, a mixed group says how
@@ -366,6 +368,7 @@ def test_transfer_speed_is_judged_pair_by_pair():
     assert "met in 1 of 2 seeds" in highrise["evidence"]
 
 
+@pytest.mark.slow
 def test_subset_skips_what_it_cannot_show_and_cleans_stale_files(fixture, tmp_path):
     work, _, _ = fixture
     out = tmp_path / "rep"
@@ -411,6 +414,7 @@ def test_bad_input_raises_one_line(tmp_path):
         write_report([tmp_path / "w"], tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_cli_report_and_bad_input(fixture, tmp_path):
     work, _, _ = fixture
     copy = tmp_path / "w"

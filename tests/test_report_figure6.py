@@ -37,6 +37,7 @@ SMALL = {
 }
 
 
+@pytest.mark.slow
 def test_figure_6_from_a_real_run(tmp_path):
     from uavtl_cli.config.scenario import resolve
     from uavtl_cli.config.training import resolve_training
@@ -88,3 +89,29 @@ def test_figure_6_from_a_real_run(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "skipped fig6" not in res.stdout, res.stdout
     assert_figure(tmp_path / "loose-report" / "figures" / "fig6_radio_maps_highrise.png")
+
+
+def test_figure_6_flies_the_best_highrise_teacher():
+    """The teacher whose flights figure 6 draws: a highrise sub6 teacher with a checkpoint,
+    robust before dueling, at the scenario's own d_th, finished, then the highest success."""
+    from types import SimpleNamespace
+
+    from uavtl_cli.report.figures.radio import _pick_teacher
+
+    def run(name, **kw):
+        base = {"env": "highrise", "kind": "teacher", "has_checkpoint": True, "algo": "robust"}
+        base.update(d_th=10, finished=True, final={"success_rate": 0.5}, name=name)
+        return SimpleNamespace(**{**base, **kw})
+
+    runs = [
+        run("urban", env="urban", final={"success_rate": 0.99}),
+        run("no-checkpoint", has_checkpoint=False, final={"success_rate": 0.99}),
+        run("dueling", algo="dueling", final={"success_rate": 0.95}),
+        run("other-budget", d_th=5, final={"success_rate": 0.9}),
+        run("unfinished", finished=False, final=None),
+        run("good", final={"success_rate": 0.8}),
+        run("better", final={"success_rate": 0.85}),
+    ]
+    assert _pick_teacher(runs, lambda env: 10).name == "better"
+    assert _pick_teacher(runs[:2], lambda env: 10) is None  # no highrise teacher to fly
+    assert _pick_teacher(runs[2:3], lambda env: 10).name == "dueling"  # the only one left

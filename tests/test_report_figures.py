@@ -51,6 +51,7 @@ def _drawn_panels(monkeypatch, draw):
     return {ax.get_title().split(" /")[0]: ax for ax in axes}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("figure", ["fig1", "fig5"])
 def test_figure_lines_are_the_mean_over_seeds_of_the_runs_curves(
     fixture, tmp_path, monkeypatch, figure

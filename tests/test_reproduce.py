@@ -217,6 +217,7 @@ def test_a_foreign_folder_without_a_checkpoint_is_not_replaced(tmp_path):
     assert plan(_jobs(), tmp_path).state["train:tiny-robust-sub6-s0"] == "restart"
 
 
+@pytest.mark.slow
 def test_real_jobs_on_two_local_workers(tmp_path):
     summary = reproduce(tmp_path, TINY, workers=2, quiet=True, scenarios=SCENARIOS)
     assert summary.ok, [(r.job.id, r.error) for r in summary.failures]
@@ -234,6 +235,7 @@ def test_real_jobs_on_two_local_workers(tmp_path):
     assert again.ok and again.count(FINISHED_BEFORE) == 13
 
 
+@pytest.mark.slow
 def test_two_workers_run_side_by_side_and_ctrl_c_stops_cleanly(tmp_path):
     jobs = _jobs()
     (tmp_path / "slow").touch()  # run jobs sleep: Ctrl-C comes while two of them run
@@ -280,6 +282,7 @@ print(numba.config.NUMBA_NUM_THREADS, total(np.ones(8)))
 """
 
 
+@pytest.mark.slow
 def test_a_worker_compiles_with_a_cold_cache_and_no_thread_variable(tmp_path):
     """A fresh worker whose environment does not set NUMBA_NUM_THREADS (a user's shell) and whose
     compile cache is empty (a fresh machine) compiles a parallel kernel. Until 2026-12-24
@@ -300,6 +303,7 @@ def test_a_worker_compiles_with_a_cold_cache_and_no_thread_variable(tmp_path):
     assert out.stdout.split() == ["1", "8.0"]
 
 
+@pytest.mark.slow
 def test_ray_backend_in_local_mode(tmp_path):
     pytest.importorskip("ray")
     dueling = Profile(**{**TINY.__dict__, "algos": ("dueling",)})
@@ -312,6 +316,7 @@ def test_ray_backend_in_local_mode(tmp_path):
     assert (tmp_path / "report" / "index.md").is_file()
 
 
+@pytest.mark.slow
 def test_command_reports_failures_in_one_line_each(tmp_path, monkeypatch):
     from uavtl_cli.cli.main import cli
 
@@ -342,6 +347,7 @@ def test_command_reports_failures_in_one_line_each(tmp_path, monkeypatch):
     assert dry.exit_code == 0 and "13 done" in dry.stdout
 
 
+@pytest.mark.slow
 def test_a_run_made_by_hand_with_the_default_curriculum_is_reused(tmp_path):
     """A run folder without a job file (made by ``uavtl train``) stores its curriculum resolved
     (0.3 for robust, a threshold in moves); the job holds null for both and still matches."""

@@ -39,6 +39,7 @@ def test_prepare_run_with_force_keeps_the_folder_until_cleared(tmp_path):
     assert not fresh.replace and not run.root.exists()
 
 
+@pytest.mark.slow
 def test_force_replaces_a_run_only_after_its_inputs_are_checked(trained, tmp_path):
     _, scen, small, _ = trained
     work, run = copy_run(trained, tmp_path)
@@ -65,6 +66,7 @@ def test_force_replaces_a_run_only_after_its_inputs_are_checked(trained, tmp_pat
     assert len(rows) == 1 + 3  # the header and the new run's three episodes
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_run_whose_checkpoint_is_gone(trained, tmp_path):
     work, run = copy_run(trained, tmp_path)
     (run / "checkpoints" / "latest.pt").unlink()
@@ -84,11 +86,13 @@ def test_resume_refuses_a_run_whose_checkpoint_is_gone(trained, tmp_path):
         (["--env", "urban"], "--policy"),  # every run in the work directory: its own city
     ],
 )
+@pytest.mark.slow
 def test_eval_refuses_options_it_would_ignore(trained, extra, needle):
     _, _, _, work = trained
     one_line_error(run_uavtl("eval", *extra, workdir=work), needle)
 
 
+@pytest.mark.slow
 def test_eval_of_every_run_skips_one_it_cannot_load(trained, tmp_path):
     """With no run named, a damaged run and one without a checkpoint yet are skipped with a
     warning each (as ``report`` does); a named one, or none loadable, is an error."""
@@ -136,6 +140,7 @@ def test_a_run_killed_before_its_first_checkpoint_restarts(tmp_path, world):
     assert _trainer(tmp_path / "a", world, "robust").restore() == 0
 
 
+@pytest.mark.slow
 def test_a_lost_checkpoint_or_a_damaged_log_stops_the_resume(tmp_path, world):
     root = tmp_path / "a"
     _trainer(root, world, "robust").train(stop_after=7)  # the checkpoint of episode 5
@@ -157,6 +162,7 @@ def test_a_lost_checkpoint_or_a_damaged_log_stops_the_resume(tmp_path, world):
     assert _trainer(root, world, "robust").restore() == 5
 
 
+@pytest.mark.slow
 def test_a_checkpoint_of_another_algorithm_is_one_line(tmp_path, world):
     _trainer(tmp_path / "robust", world, "robust").train(stop_after=5)
     _trainer(tmp_path / "dueling", world, "dueling").train(stop_after=5)
@@ -166,6 +172,7 @@ def test_a_checkpoint_of_another_algorithm_is_one_line(tmp_path, world):
         _trainer(tmp_path / "robust", world, "robust").restore()
 
 
+@pytest.mark.slow
 def test_a_training_config_with_a_key_given_twice_is_refused(tmp_path):
     dup = tmp_path / "dup.yaml"
     dup.write_text("episodes: 100\nseed: 1\nepisodes: 5000\n")
@@ -204,6 +211,7 @@ def _replace_run1(work: Path, stored: dict, factory) -> None:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("exc", [RuntimeError("late"), KeyboardInterrupt()])
 def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_back(
     trained, tmp_path, exc
@@ -223,6 +231,7 @@ def test_a_replacement_that_fails_before_its_first_checkpoint_puts_the_old_run_b
     assert not (work / "runs" / ".run1.replaced").exists()
 
 
+@pytest.mark.slow
 def test_a_replacement_drops_the_old_run_at_its_first_checkpoint(trained, tmp_path):
     """The old run is kept until the new one has a checkpoint, not until the new one ends:
     a long replacement does not hold two runs on disk, and a kill after the first checkpoint
@@ -250,6 +259,7 @@ def test_a_replacement_drops_the_old_run_at_its_first_checkpoint(trained, tmp_pa
     assert not any(kept for _, has_checkpoint, kept in seen if has_checkpoint)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("damage", "needle"),
     [
@@ -259,6 +269,7 @@ def test_a_replacement_drops_the_old_run_at_its_first_checkpoint(trained, tmp_pa
         (lambda run: (run / "metrics" / "evals.csv").write_text("garbage\n"), "evals.csv"),
     ],
 )
+@pytest.mark.slow
 def test_resume_refuses_logs_that_do_not_reach_the_checkpoint(trained, tmp_path, damage, needle):
     work, run = copy_run(trained, tmp_path)
     damage(run)
@@ -268,6 +279,7 @@ def test_resume_refuses_logs_that_do_not_reach_the_checkpoint(trained, tmp_path,
     assert snapshot(run) == before
 
 
+@pytest.mark.slow
 def test_train_resume_refuses_a_transfer_run_and_a_band(trained, tmp_path):
     work, run = copy_run(trained, tmp_path)
     res = run_uavtl("train", "--name", "run1", "--resume", "--band", "mmwave", workdir=work)
@@ -288,6 +300,7 @@ def test_a_mistyped_policy_process_switch_is_refused(tmp_path, monkeypatch):
     one_line_error(res, "UAVTL_POLICY_PROCESS='yes'", "0 (off) or 1 (on)")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args",
     [
@@ -308,6 +321,7 @@ def test_options_out_of_range_or_meaningless_are_refused(tmp_path, args):
     assert not (tmp_path / "w" / "cities").exists()  # refused before any city is built
 
 
+@pytest.mark.slow
 def test_plot_city_keeps_a_file_that_is_not_a_png(trained, tmp_path):
     work, _ = copy_run(trained, tmp_path)
     city_map = work / "cities" / "tiny-seed0.h5"
@@ -351,6 +365,7 @@ def test_transfer_numbers_must_be_finite_and_in_range():
 # ----------------------------------------------------------------------------- third audit
 
 
+@pytest.mark.slow
 def test_a_replacement_cut_short_keeps_its_backup_and_says_so(trained, tmp_path):
     """After a SIGKILL mid-replacement, runs/.run1.replaced holds the old run: a second --force
     must not delete it, and listing the runs must not trip over it."""
@@ -377,6 +392,7 @@ def test_a_replacement_cut_short_keeps_its_backup_and_says_so(trained, tmp_path)
     assert existing_runs(work) == ["run1"]
 
 
+@pytest.mark.slow
 def test_transfer_to_the_teachers_own_name_is_refused(trained, tmp_path):
     work, run = copy_run(trained, tmp_path)
     before = snapshot(run)
@@ -403,6 +419,7 @@ def test_learner_overrides_are_validated_like_a_training_config():
             check_transfer_numbers(bad)
 
 
+@pytest.mark.slow
 def test_a_run_in_use_by_another_process_is_refused(trained, tmp_path):
     """A second process on a run that one is training (a --resume typed in another terminal)
     is refused before it touches the folder; the lock goes when its holder ends."""
@@ -437,6 +454,7 @@ def test_a_run_made_while_the_command_started_is_not_overwritten(tmp_path):
     assert (run.root / "config.yaml").read_text() == "theirs"
 
 
+@pytest.mark.slow
 def test_force_replaces_runs_only(trained, tmp_path):
     """A folder under runs/ with files but no config.yaml is not a run: --force deleted it."""
     _, scen, small, _ = trained

@@ -58,6 +58,7 @@ def _t(x):
     return torch.tensor(x, dtype=torch.float64)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("kind", KINDS)
 def test_against_linprog(kind, solver):

@@ -82,6 +82,7 @@ def _evals(run: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("algo", "robust"),
     [
@@ -178,6 +179,7 @@ def _csv(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_best_checkpoint_keeps_the_best_scoring_weights(tmp_path, world):
     """best.pt holds the weights of the first evaluation with the highest selection score, on
     starts apart from the standard ones, and the final evaluation of those weights is in
@@ -213,6 +215,7 @@ def test_best_checkpoint_keeps_the_best_scoring_weights(tmp_path, world):
     assert final_best["best_episode"] == best["episode"] and final_best["episodes"] == 20
 
 
+@pytest.mark.slow
 def test_run_folder_contents(tmp_path, world):
     row = _train(tmp_path / "r", world, "robust")
     run = tmp_path / "r"
@@ -246,6 +249,7 @@ def uavtl(*args, workdir: Path):
     return run_uavtl(*args, workdir=workdir)
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_matches(tmp_path):
     scen, cfg = _scenario_file(tmp_path)
     work = tmp_path / "w"
@@ -282,6 +286,7 @@ def test_sigkill_then_resume_matches(tmp_path):
     assert "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
@@ -322,6 +327,7 @@ def test_training_config_layers_defaults_then_the_file_then_the_flags(tmp_path):
         training_config(str(f), {"episodes": 0})  # flags are validated too
 
 
+@pytest.mark.slow
 def test_train_flags_reach_the_stored_config_and_the_final_evaluation(tmp_path):
     """``--seed`` over the file's seed and ``--d-th`` over the scenario's budget (the d_th
     sweep of figure 4 relies on it) are what the run records and is evaluated with."""
@@ -344,6 +350,7 @@ def test_train_flags_reach_the_stored_config_and_the_final_evaluation(tmp_path):
     assert row["violation_rate"] >= row["mean_failures"] / 40 - 1e-12
 
 
+@pytest.mark.slow
 def test_device_cuda_without_cuda_is_one_line_and_leaves_no_run(tmp_path, monkeypatch):
     """--device cuda on a machine without CUDA (as CI is) is refused before a run folder is
     made; auto falls back to the CPU there and picks CUDA where it exists."""
@@ -366,6 +373,7 @@ def test_device_cuda_without_cuda_is_one_line_and_leaves_no_run(tmp_path, monkey
     assert not (tmp_path / "w" / "runs" / "run1").exists()
 
 
+@pytest.mark.slow
 def test_impossible_long_start_curriculum_refused_before_the_run_folder(tmp_path):
     """long_start_min_steps above the scenario's N_max (40) is refused in one line, and no run
     folder is left behind to block the corrected command."""
@@ -380,6 +388,7 @@ def test_impossible_long_start_curriculum_refused_before_the_run_folder(tmp_path
     assert not (work / "runs" / "run1").exists()
 
 
+@pytest.mark.slow
 def test_existing_run_refused_and_damaged_checkpoint(tmp_path):
     scen, cfg = _scenario_file(tmp_path)
     small = tmp_path / "s.yaml"
@@ -412,6 +421,7 @@ print(torch.get_num_threads())
 """
 
 
+@pytest.mark.slow
 def test_trainer_runs_torch_on_its_configured_threads(tmp_path):
     """Numba's OpenMP layer shares the OpenMP runtime with torch: launched after torch's runtime
     has started (numba.set_num_threads launches it), it resets torch's thread count to all

@@ -168,6 +168,7 @@ def _advised(tmp_path: Path, algo: str, teacher, topts: dict, cls=AdvisedTrainer
     return trainer
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_teacher_acts_exactly_in_unknown_states(tmp_path, algo):
     sub6, _ = two_band_world()
@@ -211,6 +212,7 @@ def test_ablation_switches(tmp_path):
     assert with_weights.agent.epsilon() == pytest.approx(SMALL.get("epsilon_end", 0.05))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_advice_stops_after_advice_episodes(tmp_path, algo):
     """With advice_episodes = 2 the first two episodes are those of the advised run, to the
@@ -275,6 +277,7 @@ def _weights(agent) -> list[torch.Tensor]:
     return [p.detach().clone() for n in agent.network_names for p in getattr(agent, n).parameters()]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_resumed_transfer_matches_uninterrupted(tmp_path, algo):
     sub6, _ = two_band_world()
@@ -311,6 +314,7 @@ TEACHER_CFG = {
 }
 
 
+@pytest.mark.slow
 def test_transfer_beats_scratch_at_the_first_evaluation(tmp_path):
     """A dueling teacher trained at 'sub6' on the block map; at 'mmwave' the transferred
     learner's first periodic evaluation beats the scratch learner's."""
@@ -352,6 +356,7 @@ def teacher_workdir(tmp_path_factory):
     return root, work
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["robust", "dueling"])
 def test_transfer_command_writes_a_run(teacher_workdir, algo):
     root, work = teacher_workdir
@@ -400,6 +405,7 @@ def test_transfer_command_writes_a_run(teacher_workdir, algo):
     assert (run / "metrics" / "episodes.csv").read_text() == before
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("args", "fragment"),
     [
@@ -426,6 +432,7 @@ def test_transfer_bad_input(teacher_workdir, args, fragment):
         assert "robust-sub6" in lines[0]  # a missing teacher lists the runs that exist
 
 
+@pytest.mark.slow
 def test_city_mismatch_allowed_with_the_flag(teacher_workdir):
     root, work = teacher_workdir
     r = run_uavtl("transfer", "--teacher", "dueling-sub6", "--scenario", str(root / "other.yaml"),
@@ -436,6 +443,7 @@ def test_city_mismatch_allowed_with_the_flag(teacher_workdir):
     assert config["env"] == "other" and config["transfer"]["teacher_env"] == "tiny"
 
 
+@pytest.mark.slow
 def test_transfer_command_reads_a_learner_config(teacher_workdir, tmp_path):
     _, work = teacher_workdir
     cfg = tmp_path / "ft.yaml"
@@ -452,6 +460,7 @@ def test_transfer_command_reads_a_learner_config(teacher_workdir, tmp_path):
     assert not (work / "runs" / "tl-ft2").exists()  # refused before a run folder was made
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_teacher_replaced_since_the_transfer_started(teacher_workdir, tmp_path):
     """``train --force --name TEACHER`` with other settings, then ``transfer --resume``: the
     learner went on with advice from the new teacher without a word."""
