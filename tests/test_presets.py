@@ -17,6 +17,7 @@ from tests.worlds import make_world
 from uavtl_cli.config.presets import load_preset, overlay, preset_names
 from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
 from uavtl_cli.errors import BadInputError
+from uavtl_cli.report.collect import flatten
 from uavtl_cli.training.api import training_config
 from uavtl_cli.training.loop import make_agent
 from uavtl_cli.transfer.api import learner_config
@@ -59,16 +60,6 @@ PAPER_SAME = {
 }
 
 
-def _dotted(data: dict, prefix: str = "") -> dict:
-    out = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(_dotted(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def _schema_keys(schema=TRAIN_SCHEMA, prefix: str = "") -> list[str]:
     keys = []
     for key, node in schema.items():
@@ -81,18 +72,18 @@ def test_every_shipped_preset_resolves_against_the_schema():
     for name in preset_names():
         data = load_preset(name)
         assert isinstance(data, dict)
-        assert set(_dotted(data)) <= set(_schema_keys()), name
+        assert set(flatten(data)) <= set(_schema_keys()), name
         resolve_training(data, name)
 
 
 def test_paper_differs_from_the_default_exactly_where_the_paper_prints_otherwise():
-    paper = _dotted(resolve_training(load_preset("paper")))
-    default = _dotted(resolve_training({}))
+    paper = flatten(resolve_training(load_preset("paper")))
+    default = flatten(resolve_training({}))
     differs = {k for k in default if paper[k] != default[k]}
     assert differs == set(PAPER_DIFFERS)
     assert {k: paper[k] for k in PAPER_DIFFERS} == PAPER_DIFFERS
     # the file sets the printed keys and nothing else
-    assert _dotted(load_preset("paper")) == {**PAPER_DIFFERS, **PAPER_SAME}
+    assert flatten(load_preset("paper")) == {**PAPER_DIFFERS, **PAPER_SAME}
 
 
 def test_the_paper_preset_accounts_for_every_training_key():

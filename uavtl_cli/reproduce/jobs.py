@@ -265,19 +265,9 @@ def run_train(job: Job, workdir: Path) -> dict:
         return {"summary": _row_summary(_final_row(root)), "row": _final_row(root)}
     run, resume = _run_dir(job, workdir)
     cfg = job.config
-    row = run_training(
-        run,
-        cfg["scenario"],
-        cfg["training"],
-        cfg["band"],
-        "cpu",
-        True,
-        resume,
-        learner=cfg.get("learner"),
-    )
-    if row is None:
-        raise JobFailed(f"{job.name}: training stopped before the last episode")
-    return {"summary": _row_summary(row), "row": row}
+    options = _run_options(job, resume)
+    row = run_training(run, cfg["scenario"], cfg["training"], cfg["band"], **options)
+    return _finished(job, row, "training")
 
 
 def run_transfer_job(job: Job, workdir: Path) -> dict:
@@ -295,19 +285,20 @@ def run_transfer_job(job: Job, workdir: Path) -> dict:
     run, resume = _run_dir(job, workdir)
     cfg = job.config
     teacher = RunDir(runs_root(Path(workdir)) / cfg["teacher"])
-    row = run_transfer(
-        run,
-        teacher,
-        cfg["training"],
-        cfg["transfer"],
-        cfg["band"],
-        "cpu",
-        True,
-        resume,
-        learner=cfg.get("learner"),
-    )
+    options = _run_options(job, resume)
+    row = run_transfer(run, teacher, cfg["training"], cfg["transfer"], cfg["band"], **options)
+    return _finished(job, row, "transfer")
+
+
+def _run_options(job: Job, resume: bool) -> dict:
+    """How a sweep's worker trains a run: on the CPU, quietly, under the job's preset."""
+    return {"device": "cpu", "quiet": True, "resume": resume, "learner": job.config.get("learner")}
+
+
+def _finished(job: Job, row: dict | None, what: str) -> dict:
+    """A run job's result; a run that stopped early (an interrupt) failed."""
     if row is None:
-        raise JobFailed(f"{job.name}: transfer stopped before the last episode")
+        raise JobFailed(f"{job.name}: {what} stopped before the last episode")
     return {"summary": _row_summary(row), "row": row}
 
 
