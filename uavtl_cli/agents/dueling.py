@@ -1,4 +1,5 @@
 """Dueling double DQN benchmark (paper appendix B; Wang et al. 2016, van Hasselt et al. 2016).
+The update's equations are the functions of ``dueling_update.py``.
 
 Unconstrained: reward r = -(c + lambda_d d). Q = V + A - mean_a A per sample; n-step double-Q
 targets y = r_{n:n+N1} + alpha^k Q^-(s', argmax_a Q(s', a)) with no bootstrap at the goal;
@@ -15,10 +16,10 @@ import copy
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from scipy.special import softmax
 
 from uavtl_cli.agents.base import Agent
+from uavtl_cli.agents.dueling_update import double_q_target, priorities, td_loss
 from uavtl_cli.agents.networks import DuelingQNetwork, linear_schedule, perturbed_copy
 
 
@@ -76,19 +77,14 @@ class DuelingDDQN(Agent):
         obs, nxt = self.tensor(b.obs), self.tensor(b.next_obs)
         act = torch.as_tensor(b.action, device=self.device)
         with torch.no_grad():
-            best = self.q(nxt).argmax(dim=1, keepdim=True)
-            bootstrap = self.q_target(nxt).gather(1, best)[:, 0]
-            y = self.tensor(b.reward) + self.tensor(b.discount * (1.0 - b.done)) * bootstrap
+            keep = self.tensor(b.discount * (1.0 - b.done))
+            y = double_q_target(self.tensor(b.reward), keep, self.q(nxt), self.q_target(nxt))
         q = self.q(obs).gather(1, act[:, None])[:, 0]
-        if self.cfg["dueling"]["loss"] == "huber":
-            per_sample = F.smooth_l1_loss(q, y, reduction="none")
-        else:
-            per_sample = (q - y) ** 2
-        loss = (self.tensor(b.weight) * per_sample).mean()
+        loss = td_loss(q, y, self.tensor(b.weight), self.cfg["dueling"]["loss"])
         self.opt.zero_grad()
         loss.backward()
         self.opt.step()
-        self.replay.update_td(b.idx, (y - q).abs().detach().cpu().numpy())
+        self.replay.update_td(b.idx, priorities(q, y).cpu().numpy())
         return {"q_loss": loss.item()}
 
     def end_episode(self) -> None:
