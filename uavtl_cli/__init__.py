@@ -15,7 +15,7 @@ stays fast. Importing the package registers the Gymnasium id ``uavtl/UAVPath-v0`
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 __all__ = ["__version__"]
 
