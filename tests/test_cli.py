@@ -141,6 +141,7 @@ def test_build_city_table_and_file(built):
         assert cells[4] == f"{differ:.3f}", line
 
 
+@pytest.mark.slow
 def test_build_city_second_run_reuses_quickly(built):
     assert built["res"].returncode == 0, built["res"].stderr
     before = built["map"].stat()

@@ -212,7 +212,9 @@ def test_a_transfer_preset_that_changes_the_teachers_networks_is_refused(paper_r
     assert_one_line_error(res, 2, "learner preset paper: key 'robust.q_hidden'", "architecture")
 
 
-@pytest.mark.parametrize("command", [("train",), ("reproduce", "--dry-run")])
+@pytest.mark.parametrize(
+    "command", [("train",), pytest.param(("reproduce", "--dry-run"), marks=pytest.mark.slow)]
+)
 def test_an_unknown_preset_is_a_one_line_error_naming_the_known_ones(tmp_path, command):
     res = run_uavtl(*command, "--learner", "nope", workdir=tmp_path / "w")
     assert_one_line_error(res, 2, "unknown learner preset 'nope'", "paper, tuned")
