@@ -24,6 +24,7 @@ from uavtl_cli.config.schema import Field
 from uavtl_cli.config.training import TRAIN_SCHEMA, resolve_training
 from uavtl_cli.errors import BadInputError
 from uavtl_cli.maps.builder import build_city_map
+from uavtl_cli.report.collect import flatten
 from uavtl_cli.sim.world import world_from_city
 from uavtl_cli.training.loop import Trainer
 from uavtl_cli.training.runs import RunDir, write_run_files
@@ -37,14 +38,6 @@ def _dotted_keys(schema, prefix=""):
             yield prefix + key
         else:
             yield from _dotted_keys(node, f"{prefix}{key}.")
-
-
-def _dotted_items(data, prefix=""):
-    for key, value in data.items():
-        if isinstance(value, dict):
-            yield from _dotted_items(value, f"{prefix}{key}.")
-        else:
-            yield prefix + key, value
 
 
 def _rows(path: Path) -> list[dict]:
@@ -91,9 +84,9 @@ def test_migrate_gives_every_current_key_and_keeps_the_stored_values():
     before = copy.deepcopy(stored)
     config = migrate(stored)
     assert stored == before  # the input is not changed
-    assert set(dict(_dotted_items(config["training"]))) == set(_dotted_keys(TRAIN_SCHEMA))
-    kept = dict(_dotted_items(before["training"]))
-    for key, value in _dotted_items(config["training"]):
+    assert set(flatten(config["training"])) == set(_dotted_keys(TRAIN_SCHEMA))
+    kept = flatten(before["training"])
+    for key, value in flatten(config["training"]).items():
         if key in kept:
             assert value == kept[key], key
     assert migrate(config) == config  # the current format is left as it is
@@ -124,7 +117,7 @@ def test_a_removed_switch_is_dropped_when_off_and_refused_when_on(dotted):
     off = REMOVED_SWITCHES[dotted]
     node[key] = off[0] if off else 7
     migrated = migrate({"scenario": {}, "training": training, "band": "sub6"})["training"]
-    assert dotted not in dict(_dotted_items(migrated))
+    assert dotted not in flatten(migrated)
     if off is None:  # inert alone: any value is dropped
         return
     on = {True: False, False: True}.get(off[0], "cosine" if isinstance(off[0], str) else 0.5)

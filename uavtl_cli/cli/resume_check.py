@@ -56,41 +56,27 @@ def config_file_differences(config_file: str, stored_training: dict) -> list[str
     """The keys of a ``--config`` file whose validated values differ from the stored run's."""
     from uavtl_cli.config.scenario import merge_validated
     from uavtl_cli.config.training import TRAIN_SCHEMA
+    from uavtl_cli.report.collect import flatten
     from uavtl_cli.training.api import read_config_file
 
     data = read_config_file(config_file)
     merged = copy.deepcopy(stored_training)
     merge_validated(TRAIN_SCHEMA, merged, data, config_file)
-    out = []
-    for dotted in _dotted_keys(data):
-        stored, given = _at(stored_training, dotted), _at(merged, dotted)
-        if stored != given:
-            out.append(f"{dotted} (stored {stored!r}, given {given!r})")
-    return out
+    stored, given = flatten(stored_training), flatten(merged)
+    return [
+        f"{key} (stored {stored.get(key)!r}, given {given[key]!r})"
+        for key in flatten(data)
+        if stored.get(key) != given[key]
+    ]
 
 
 def scenario_differences(given: dict, stored: dict) -> list[str]:
     """The scenario keys whose resolved values differ (dotted), stored value first."""
+    from uavtl_cli.report.collect import flatten
+
+    given, stored = flatten(given), flatten(stored)
     return [
-        f"{key} (stored {_at(stored, key)!r}, given {_at(given, key)!r})"
-        for key in sorted(set(_dotted_keys(given)) | set(_dotted_keys(stored)))
-        if _at(stored, key) != _at(given, key)
+        f"{key} (stored {stored.get(key)!r}, given {given.get(key)!r})"
+        for key in sorted(set(given) | set(stored))
+        if stored.get(key) != given.get(key)
     ]
-
-
-def _dotted_keys(data: dict, prefix: str = "") -> list[str]:
-    keys = []
-    for key, value in data.items():
-        if isinstance(value, dict) and value:
-            keys.extend(_dotted_keys(value, f"{prefix}{key}."))
-        else:
-            keys.append(f"{prefix}{key}")
-    return keys
-
-
-def _at(data: dict, dotted: str) -> Any:
-    for part in dotted.split("."):
-        if not isinstance(data, dict) or part not in data:
-            return None
-        data = data[part]
-    return data
